@@ -1,0 +1,146 @@
+"""The decoupled controller: waist PID + TFS gait + ankle strategy -> 25 joint targets.
+
+Mapping of the thesis's angles (thesis sign convention, `tfs.ANGLE_NAMES`) onto the model's
+joints (`robot` conventions; see docs/thesis-mapping.md):
+
+==================  =====================================  =====
+thesis angle        joint                                  sign
+==================  =====================================  =====
+RplvP / LplvP       right_hip_pitch / left_hip_pitch       +1
+RknP / LknP         right_knee_pitch / left_knee_pitch     +1
+RplvR / LplvR       right_hip_roll / left_hip_roll         +1
+RankP / LankP       right_ankle_pitch / left_ankle_pitch   +1
+RankR / LankR       right_ankle_roll / left_ankle_roll     +1
+shP                 left_shoulder_pitch                    +1
+shP                 right_shoulder_pitch                   -1
+==================  =====================================  =====
+
+The leg pitch joints all turn about -y, so the thesis's "knee bent = negative" and eq. 105's
+foot-levelling sum hold with sign +1. The single shoulder curve (eq. 104) drives the arms in
+antiphase: the left arm swings forward (+shP) while the right leg does (RplvP > 0 when
+A_plvP > 0), as in human gait. The TFS angles are absolute joint angles; they replace `home`
+after a short smooth blend from `home` (`posture_blend_s`) so the first cycle's static
+offset pose is not a step input. Joints neither part drives (toes, head, hip yaw, shoulder
+roll, elbows; Figure 21's uncontrolled joints) stay at `home`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from marta import robot
+from marta.control.ankle import AnkleConfig, AnkleController
+from marta.control.tfs import ANGLE_INDEX, TFSGenerator
+from marta.control.waist import WaistConfig, WaistController
+from marta.sim import RobotState
+
+_J = robot.JOINT_INDEX
+_A = ANGLE_INDEX
+#: (thesis angle index, joint index, sign), in `tfs.ANGLE_NAMES` order.
+THESIS_TO_JOINT: tuple[tuple[int, int, float], ...] = (
+    (_A["RplvP"], _J["right_hip_pitch"], 1.0),
+    (_A["LplvP"], _J["left_hip_pitch"], 1.0),
+    (_A["RknP"], _J["right_knee_pitch"], 1.0),
+    (_A["LknP"], _J["left_knee_pitch"], 1.0),
+    (_A["RplvR"], _J["right_hip_roll"], 1.0),
+    (_A["LplvR"], _J["left_hip_roll"], 1.0),
+    (_A["shP"], _J["left_shoulder_pitch"], 1.0),
+    (_A["shP"], _J["right_shoulder_pitch"], -1.0),
+    (_A["RankP"], _J["right_ankle_pitch"], 1.0),
+    (_A["LankP"], _J["left_ankle_pitch"], 1.0),
+    (_A["RankR"], _J["right_ankle_roll"], 1.0),
+    (_A["LankR"], _J["left_ankle_roll"], 1.0),
+)
+_SRC = np.array([s for s, _, _ in THESIS_TO_JOINT], dtype=np.intp)
+_DST = np.array([d for _, d, _ in THESIS_TO_JOINT], dtype=np.intp)
+_SIGN = np.array([g for _, _, g in THESIS_TO_JOINT])
+#: Joints the TFS generator drives (the rest of the body below the waist stays at home).
+TFS_JOINTS: tuple[str, ...] = tuple(robot.JOINTS[d] for d in _DST)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Everything that defines the decoupled controller apart from the genome.
+
+    Attributes:
+        waist: Waist modes and gains.
+        ankle: Ankle strategy.
+        ramp_cycles: Damping-factor ramp length (thesis §6.4.4) [cycles].
+        posture_blend_s: Smooth blend from `home` to the gait's posture at the start [s].
+    """
+
+    waist: WaistConfig
+    ankle: AnkleConfig = field(default_factory=AnkleConfig)
+    ramp_cycles: int = 4
+    posture_blend_s: float = 0.5
+
+    def to_dict(self) -> dict:
+        """JSON-able form."""
+        return {
+            "waist": self.waist.to_dict(),
+            "ankle": self.ankle.to_dict(),
+            "ramp_cycles": self.ramp_cycles,
+            "posture_blend_s": self.posture_blend_s,
+        }
+
+
+class DecoupledController:
+    """`RobotState` -> 25 joint targets. Allocation-free per step.
+
+    Args:
+        config: Waist, ankle and ramp settings.
+        genome: The 9 TFS parameters (`tfs.GENES` order), or None to stand at `home` (TFS off).
+        home: The 25 `home` targets [rad].
+        ctrl_dt: Control period [s].
+        ctrl_low: Lower target limits [rad].
+        ctrl_high: Upper target limits [rad].
+    """
+
+    def __init__(
+        self,
+        config: ControllerConfig,
+        genome: np.ndarray | None,
+        home: np.ndarray,
+        ctrl_dt: float,
+        ctrl_low: np.ndarray,
+        ctrl_high: np.ndarray,
+    ):
+        self.config = config
+        self.home = np.array(home, dtype=np.float64)
+        self.tfs = None if genome is None else TFSGenerator(genome, config.ramp_cycles)
+        self.waist = WaistController(config.waist, self.home, ctrl_dt, ctrl_low, ctrl_high)
+        self.ankle = AnkleController(config.ankle)
+        self._angles = np.zeros(len(ANGLE_INDEX))
+        self._gait = np.zeros(len(_DST))
+        self._home_gait = self.home[_DST].copy()
+        self._targets = self.home.copy()
+        self._blend = float(config.posture_blend_s)
+
+    def reset(self, state: RobotState) -> None:
+        """Start a trial (time origin = the state's time)."""
+        self.waist.reset(state)
+        self._targets[:] = self.home
+
+    def act(self, state: RobotState) -> np.ndarray:
+        """Joint targets for this control step [rad] (an internal buffer; do not keep it)."""
+        out = self._targets
+        if self.tfs is not None:
+            t = float(state.t)
+            self.tfs.angles(t, self._angles)
+            g = self._gait
+            np.take(self._angles, _SRC, out=g)
+            g *= _SIGN
+            if t < self._blend:
+                # smoothstep from home so the first cycle's offset pose is not a step input
+                s = t / self._blend
+                s = s * s * (3.0 - 2.0 * s)
+                g -= self._home_gait
+                g *= s
+                g += self._home_gait
+            out[_DST] = g
+            self.ankle.act(state, out)
+        if self.waist.active:
+            self.waist.act(state, out)
+        return out

@@ -1,0 +1,245 @@
+"""The experiment registry: EXP-01..EXP-05, ANK-01..ANK-03, FINAL (thesis §6.4, §7) and ours.
+
+An `Experiment` fixes everything about a trial except the genome and the seed: waist modes
+and gains, ankle strategy, default fitness, trial length and count, and the ranges of the
+seeded per-trial perturbations. Experiments are plain frozen data (JSON round-trip), so they
+travel to worker processes and into `config.json`.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from marta.control.ankle import AnkleConfig
+from marta.control.decoupled import ControllerConfig
+from marta.control.waist import TABLE7_GAINS, WaistConfig
+from marta.errors import MartaInputError
+from marta.sim import ROBUST_PERTURBATION, PerturbationConfig, SimConfig
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+#: Q-learning-tuned waist gains shipped with the package (written by `marta tune`).
+TUNED_GAINS_FILE = DATA_DIR / "tuned_gains.json"
+
+#: Mild trial-to-trial variation for the thesis arms (DESIGN §6: trials differ by seeded
+#: initial joint noise, IMU noise and friction).
+THESIS_PERTURBATION = PerturbationConfig(
+    joint_noise_rad=0.01,
+    friction_range=(0.9, 1.1),
+    servo_gain_range=(1.0, 1.0),
+    imu_noise_deg=0.2,
+)
+
+_ALL_PID = {"waist_yaw": "PID", "waist_roll": "PID", "waist_pitch": "PID"}
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experimental arm.
+
+    Attributes:
+        name: Registry key, e.g. "EXP-05".
+        description: One line for `marta experiments`.
+        controller: Waist, ankle and ramp settings.
+        fitness: Default fitness name (FF1..FF5).
+        seconds: Default trial length [s].
+        trials: Default trials per genome.
+        perturbation: Ranges of the per-trial perturbations.
+        thesis: Where the thesis describes it.
+    """
+
+    name: str
+    description: str
+    controller: ControllerConfig
+    fitness: str = "FF4"
+    seconds: float = 35.0
+    trials: int = 3
+    perturbation: PerturbationConfig = field(default_factory=lambda: THESIS_PERTURBATION)
+    thesis: str = ""
+
+    def sim_config(self) -> SimConfig:
+        """Simulator settings of this experiment."""
+        return SimConfig(perturbation=self.perturbation)
+
+    def with_gains(self, gains: dict[str, tuple[float, float, float]]) -> Experiment:
+        """A copy with some waist gains replaced (modes unchanged)."""
+        w = self.controller.waist
+        new = WaistConfig.make(dict(w.modes), {**dict(w.gains), **gains})
+        return replace(self, controller=replace(self.controller, waist=new))
+
+    def to_dict(self) -> dict:
+        """JSON-able form (the inverse of `experiment_from_dict`)."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "controller": self.controller.to_dict(),
+            "fitness": self.fitness,
+            "seconds": self.seconds,
+            "trials": self.trials,
+            "perturbation": self.perturbation.to_dict(),
+            "thesis": self.thesis,
+        }
+
+
+def experiment_from_dict(d: dict) -> Experiment:
+    """Rebuild an `Experiment` from `Experiment.to_dict` output."""
+    c = d["controller"]
+    waist = WaistConfig.make(
+        c["waist"]["modes"], {k: tuple(v) for k, v in c["waist"]["gains"].items()}
+    )
+    ctrl = ControllerConfig(
+        waist=waist,
+        ankle=AnkleConfig(**c["ankle"]),
+        ramp_cycles=int(c["ramp_cycles"]),
+        posture_blend_s=float(c["posture_blend_s"]),
+    )
+    return Experiment(
+        name=d["name"],
+        description=d["description"],
+        controller=ctrl,
+        fitness=d["fitness"],
+        seconds=float(d["seconds"]),
+        trials=int(d["trials"]),
+        perturbation=PerturbationConfig.from_dict(d["perturbation"]),
+        thesis=d.get("thesis", ""),
+    )
+
+
+def _arm(
+    name: str,
+    description: str,
+    modes: dict[str, str],
+    ankle: str = "ANK-01",
+    thesis: str = "",
+    **kw,
+) -> Experiment:
+    ctrl = ControllerConfig(waist=WaistConfig.make(modes), ankle=AnkleConfig(strategy=ankle))
+    return Experiment(name=name, description=description, controller=ctrl, thesis=thesis, **kw)
+
+
+def load_gains_file(path: str | Path) -> dict[str, tuple[float, float, float]]:
+    """Read waist gains written by `marta tune` or by hand.
+
+    Accepted forms: ``{"joint": "waist_pitch", "kp": .., "ki": .., "kd": ..}`` (one joint, as
+    `marta tune --json` prints) or ``{"gains": {"waist_pitch": [kp, ki, kd], ...}}``.
+
+    Raises:
+        MartaInputError: unreadable file, bad JSON, unknown joint, or a negative/non-finite gain.
+    """
+    p = Path(path)
+    try:
+        d = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise MartaInputError(f"gains file not found: {p}") from None
+    except (OSError, json.JSONDecodeError) as e:
+        raise MartaInputError(f"gains file {p} is not valid JSON: {e}") from None
+    if not isinstance(d, dict):
+        raise MartaInputError(f"gains file {p}: expected a JSON object")
+    if "gains" in d and isinstance(d["gains"], dict):
+        raw = d["gains"]
+    elif {"joint", "kp", "ki", "kd"} <= set(d):
+        raw = {d["joint"]: [d["kp"], d["ki"], d["kd"]]}
+    else:
+        raise MartaInputError(
+            f"gains file {p}: expected {{'gains': {{joint: [kp, ki, kd]}}}} or "
+            "{'joint', 'kp', 'ki', 'kd'}"
+        )
+    out: dict[str, tuple[float, float, float]] = {}
+    for joint, v in raw.items():
+        if joint not in TABLE7_GAINS:
+            raise MartaInputError(
+                f"gains file {p}: unknown joint {joint!r}; allowed: {', '.join(TABLE7_GAINS)}"
+            )
+        try:
+            kp, ki, kd = (float(x) for x in v)
+        except (TypeError, ValueError):
+            raise MartaInputError(f"gains file {p}: {joint} must be [kp, ki, kd]") from None
+        for n, x in (("kp", kp), ("ki", ki), ("kd", kd)):
+            if not (x == x and 0.0 <= x < 1e4):
+                raise MartaInputError(f"gains file {p}: {joint}.{n} = {x} is outside [0, 1e4)")
+        out[joint] = (kp, ki, kd)
+    return out
+
+
+def _final() -> Experiment:
+    base = _arm(
+        "FINAL",
+        "EXP-05 with the Q-learning-tuned waist pitch gains (thesis §7.3)",
+        _ALL_PID,
+        thesis="§7.3",
+    )
+    if TUNED_GAINS_FILE.exists():
+        return base.with_gains(load_gains_file(TUNED_GAINS_FILE))
+    return base
+
+
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e
+    for e in (
+        _arm("EXP-01", "waist fixed (rigid trunk)", {}, thesis="§6.4 EXP-01"),
+        _arm(
+            "EXP-02",
+            "waist pitch P, roll and yaw fixed",
+            {"waist_pitch": "P"},
+            thesis="§6.4 EXP-02",
+        ),
+        _arm(
+            "EXP-03",
+            "waist pitch + yaw PID, roll fixed",
+            {"waist_pitch": "PID", "waist_yaw": "PID"},
+            thesis="§6.4 EXP-03",
+        ),
+        _arm(
+            "EXP-04",
+            "waist pitch + roll PID, yaw fixed",
+            {"waist_pitch": "PID", "waist_roll": "PID"},
+            thesis="§6.4 EXP-04",
+        ),
+        _arm("EXP-05", "waist pitch + roll + yaw PID", _ALL_PID, thesis="§6.4 EXP-05"),
+        _arm(
+            "ANK-01",
+            "EXP-05 waist, ankles from eq. 105-106, 108-109",
+            _ALL_PID,
+            "ANK-01",
+            thesis="§6.4.5 ANK-01",
+        ),
+        _arm(
+            "ANK-02",
+            "EXP-05 waist, ankles levelled by the foot IMUs",
+            _ALL_PID,
+            "ANK-02",
+            thesis="§6.4.5 ANK-02",
+        ),
+        _arm(
+            "ANK-03",
+            "EXP-05 waist, foot IMUs + pelvis IMU beyond MaxIncl (eq. 107)",
+            _ALL_PID,
+            "ANK-03",
+            thesis="§6.4.5 ANK-03",
+        ),
+        _final(),
+        _arm(
+            "ROBUST",
+            "ours: EXP-05 trained with FF5 under servo/friction/IMU randomisation",
+            _ALL_PID,
+            fitness="FF5",
+            perturbation=ROBUST_PERTURBATION,
+            thesis="beyond the thesis",
+        ),
+    )
+}
+
+
+def get_experiment(name: str) -> Experiment:
+    """Look an experiment up by name.
+
+    Raises:
+        MartaInputError: unknown name (the message lists the registry).
+    """
+    try:
+        return EXPERIMENTS[name]
+    except KeyError:
+        raise MartaInputError(
+            f"experiment {name!r} is not registered; choose one of {', '.join(EXPERIMENTS)}"
+        ) from None

@@ -1,0 +1,169 @@
+"""Fitness functions FF1–FF4 of the thesis (§6.4.2, eq. 110–113).
+
+Each is a pure function of an `EpisodeSummary`: the displacement of the reference point
+(the midpoint of the two ankle joints in the ground plane, §6.4.3) and the time the robot
+stayed up. dx, dy are in metres; the thesis multiplies them by 100, i.e. scores centimetres,
+and adds seconds with a small weight.
+
+`FITNESS` maps names to functions. Further fitness functions (e.g. an opt-in FF5) can be
+added to it; `evaluate_all` still reports only `THESIS_FITNESS` (FF1–FF4) unless asked for
+other names, so the ``marta walk --json`` keys stay as DESIGN.md §4 fixes them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+from marta.errors import MartaInputError
+
+__all__ = [
+    "FF4_PENALTY",
+    "FF4_PENALTY_BEFORE_S",
+    "FITNESS",
+    "THESIS_FITNESS",
+    "EpisodeSummary",
+    "evaluate_all",
+    "ff1",
+    "ff2",
+    "ff3",
+    "ff4",
+    "ff5",
+    "fitness_of",
+]
+
+#: FF4's penalty (eq. 113) "applied when the robot fell before 15 seconds".
+FF4_PENALTY = -30.0
+#: A fall strictly before this time [s] earns `FF4_PENALTY`.
+FF4_PENALTY_BEFORE_S = 15.0
+
+
+@dataclass(frozen=True, slots=True)
+class EpisodeSummary:
+    """What a fitness function sees of one trial.
+
+    Attributes:
+        dx_m: Forward (+x) displacement of the mid-ankle reference point [m].
+        dy_m: Lateral (+y, to the robot's left) displacement of that point [m].
+        time_s: Time the robot stayed up [s]: the fall time, or ``duration_s`` if it did not
+            fall; never more than ``duration_s``.
+        fell: Whether the trial ended with a fall.
+        duration_s: Trial length [s] (e.g. 35 s).
+
+    Raises:
+        ValueError: A non-finite number, time_s < 0, duration_s <= 0 or
+            time_s > duration_s (beyond float rounding).
+    """
+
+    dx_m: float
+    dy_m: float
+    time_s: float
+    fell: bool
+    duration_s: float
+
+    def __post_init__(self) -> None:
+        for name in ("dx_m", "dy_m", "time_s", "duration_s"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"EpisodeSummary.{name} = {getattr(self, name)!r} is not finite")
+        if self.duration_s <= 0.0:
+            raise ValueError(f"EpisodeSummary.duration_s = {self.duration_s!r} must be > 0")
+        if self.time_s < 0.0:
+            raise ValueError(f"EpisodeSummary.time_s = {self.time_s!r} must be >= 0")
+        # A step-counted time may exceed the duration by rounding (3500 * 0.01 != 35.0 in
+        # some accumulations); more than that is a caller bug.
+        if self.time_s > self.duration_s * (1.0 + 1e-9) + 1e-9:
+            raise ValueError(
+                f"EpisodeSummary.time_s = {self.time_s!r} exceeds duration_s = {self.duration_s!r}"
+            )
+
+    @property
+    def t(self) -> float:
+        """Time up, capped at the trial length [s] (the t of eq. 111–113)."""
+        return min(self.time_s, self.duration_s)
+
+
+def ff1(s: EpisodeSummary) -> float:
+    """FF1, forward shift (eq. 110): 100·max(dx, 0); walking backwards scores 0."""
+    return 100.0 * max(s.dx_m, 0.0)
+
+
+def ff2(s: EpisodeSummary) -> float:
+    """FF2, forward shift and time (eq. 111): 100·max(dx, 0) + 0.8·t."""
+    return 100.0 * max(s.dx_m, 0.0) + 0.8 * s.t
+
+
+def ff3(s: EpisodeSummary) -> float:
+    """FF3, discount for diagonal walks (eq. 112): 100·(max(dx, 0) − |dy|) + 0.8·t."""
+    return 100.0 * (max(s.dx_m, 0.0) - abs(s.dy_m)) + 0.8 * s.t
+
+
+def ff4(s: EpisodeSummary) -> float:
+    """FF4, stimulated diagonal (eq. 113).
+
+    100·(dx + 0.25·√(dx² + dy²)) + 0.1·t + penalty, where penalty = −30 if the robot fell
+    before 15 s (``fell`` and time_s < 15), else 0. Note dx is *not* clipped at 0 here, as
+    in the thesis.
+    """
+    penalty = FF4_PENALTY if (s.fell and s.time_s < FF4_PENALTY_BEFORE_S) else 0.0
+    return 100.0 * (s.dx_m + 0.25 * math.hypot(s.dx_m, s.dy_m)) + 0.1 * s.t + penalty
+
+
+FitnessFn = Callable[[EpisodeSummary], float]
+
+#: Name → fitness function. Higher is better for every entry.
+#: FF5 weights (ours, opt-in; not a thesis function).
+FF5_SURVIVAL_BONUS = 20.0
+FF5_FALL_PENALTY = 20.0
+FF5_LATERAL_WEIGHT = 0.5
+
+
+def ff5(s: EpisodeSummary) -> float:
+    """Survival-weighted forward progress (ours, opt-in; DESIGN §7 "a fitness trap").
+
+    FF5 = 100·(max(dx, 0) − 0.5·|dy|)·(t/D)² + 20·(t/D) − 20·[fell]
+
+    with D the trial length. The (t/D)² weight makes distance count only when it is walked,
+    not dived: under FF4 a forward fall of 3.85 m at 8 s scores ≈ 452, more than a gait that
+    walks 3 m in 35 s (≈ 379); under FF5 the dive scores ≈ 5 against the walk's ≈ 320.
+    The survival bonus lets the first generations (which all fall) climb towards gaits that
+    stay up at all, and the lateral term discounts walking in circles.
+    """
+    w = (s.t / s.duration_s) ** 2
+    fwd = 100.0 * (max(s.dx_m, 0.0) - FF5_LATERAL_WEIGHT * abs(s.dy_m)) * w
+    return fwd + FF5_SURVIVAL_BONUS * s.t / s.duration_s - (FF5_FALL_PENALTY if s.fell else 0.0)
+
+
+FITNESS: dict[str, FitnessFn] = {"FF1": ff1, "FF2": ff2, "FF3": ff3, "FF4": ff4, "FF5": ff5}
+#: The four fitness functions of the thesis, reported for every trial.
+THESIS_FITNESS: tuple[str, ...] = ("FF1", "FF2", "FF3", "FF4")
+
+
+def fitness_of(name: str) -> FitnessFn:
+    """Look a fitness function up by name (case-insensitive, e.g. ``"FF4"`` or ``"ff4"``).
+
+    Raises:
+        MartaInputError: Unknown name; the message lists the allowed names.
+    """
+    key = name.strip().upper() if isinstance(name, str) else name
+    try:
+        return FITNESS[key]
+    except (KeyError, TypeError):
+        raise MartaInputError(
+            f"fitness: {name!r} is not one of {', '.join(sorted(FITNESS))}"
+        ) from None
+
+
+def evaluate_all(
+    summary: EpisodeSummary, names: Iterable[str] = THESIS_FITNESS
+) -> dict[str, float]:
+    """Evaluate several fitness functions on one trial.
+
+    Args:
+        summary: The trial.
+        names: Which functions (default FF1–FF4, in that order).
+
+    Returns:
+        ``{name: value}`` in the order of ``names``.
+    """
+    return {n: float(fitness_of(n)(summary)) for n in names}

@@ -1,0 +1,189 @@
+"""One trial: (experiment, genome, seed) -> `TrialResult`.
+
+The trial seed is derived from (run seed, genome id, trial index) by `trial_seed`, never from
+the worker, so every backend and worker count reproduces the same trials bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from marta import robot
+from marta.control.decoupled import ControllerConfig, DecoupledController
+from marta.experiments import Experiment
+from marta.fitness import FITNESS, THESIS_FITNESS, EpisodeSummary
+from marta.sim import Simulator
+
+_WAIST = np.array(robot.joint_indices(robot.WAIST_JOINTS), dtype=np.intp)
+_CHEST = robot.IMU_INDEX["chest"]
+
+
+def trial_seed(run_seed: int, genome_id: int, trial: int) -> int:
+    """The perturbation seed of one trial, a pure function of its coordinates."""
+    ss = np.random.SeedSequence([int(run_seed) & 0xFFFFFFFF, int(genome_id), int(trial)])
+    return int(ss.generate_state(1, dtype=np.uint32)[0])
+
+
+@dataclass
+class TrialResult:
+    """The figures of one trial.
+
+    Attributes:
+        seed: Perturbation seed of the trial.
+        dx_m: Forward displacement of the mid-ankle reference [m].
+        dy_m: Lateral displacement of the mid-ankle reference [m].
+        time_s: Time up before the fall, capped at the trial length [s].
+        fell: Whether the robot fell (or the simulation diverged).
+        fitness: FF1..FF5 of this trial.
+        perturbation: The perturbation values drawn for this trial.
+        status: "ok" or "diverged".
+        error: Why the trial diverged, if it did.
+        sim_seconds: Simulated time [s].
+        log: Time series for plots and video (only when asked for).
+    """
+
+    seed: int
+    dx_m: float
+    dy_m: float
+    time_s: float
+    fell: bool
+    fitness: dict[str, float]
+    perturbation: dict[str, float]
+    status: str = "ok"
+    error: str | None = None
+    sim_seconds: float = 0.0
+    log: dict[str, np.ndarray] | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        """JSON-able form without the log (the `trials` entries of `marta walk --json`)."""
+        d = asdict(self)
+        d.pop("log")
+        return d
+
+
+def make_controller(
+    config: ControllerConfig, genome: np.ndarray | None, sim: Simulator
+) -> DecoupledController:
+    """Build the decoupled controller for a simulator's model."""
+    return DecoupledController(
+        config, genome, sim.home_targets, sim.config.ctrl_dt, sim.ctrl_low, sim.ctrl_high
+    )
+
+
+def run_trial(
+    experiment: Experiment,
+    genome: np.ndarray | None,
+    seed: int,
+    seconds: float | None = None,
+    sim: Simulator | None = None,
+    log: bool = False,
+    push: tuple[float, tuple[float, float, float], float] | None = None,
+) -> TrialResult:
+    """Run one trial of `experiment` with `genome`, stopping the moment the robot falls.
+
+    Args:
+        experiment: The arm (controller, perturbation ranges).
+        genome: The 9 TFS parameters, or None to stand at `home`.
+        seed: Perturbation seed (see `trial_seed`).
+        seconds: Trial length [s]; default the experiment's.
+        sim: A Simulator to reuse (its perturbation config must be the experiment's); a new
+            one is built when None.
+        log: Record the time series (`TrialResult.log`).
+        push: Optional (start time [s], force [N], duration [s]) applied at the chest.
+
+    Returns:
+        The trial's figures.
+    """
+    seconds = experiment.seconds if seconds is None else float(seconds)
+    if sim is None:
+        sim = Simulator(experiment.sim_config())
+    ctrl = make_controller(experiment.controller, genome, sim)
+    state = sim.reset(seed)
+    ctrl.reset(state)
+    n = round(seconds / sim.config.ctrl_dt)
+    push_step = -1 if push is None else round(push[0] / sim.config.ctrl_dt)
+    rec = _Recorder(sim, n) if log else None
+    step = sim.step
+    act = ctrl.act
+    k = 0
+    while k < n:
+        if k == push_step:
+            sim.push(push[1], push[2])
+        targets = act(state)
+        if rec is not None:
+            rec.before(k, targets)
+        state = step(targets)
+        k += 1
+        if rec is not None:
+            rec.after(k - 1)
+        if sim.fallen:
+            break
+    fell = sim.fallen
+    time_s = min(k * sim.config.ctrl_dt, seconds) if fell else seconds
+    d = sim.reference_xy() - sim.ref_start
+    dx, dy = float(d[0]), float(d[1])
+    summary = EpisodeSummary(dx_m=dx, dy_m=dy, time_s=time_s, fell=fell, duration_s=seconds)
+    names = (*THESIS_FITNESS, *(f for f in FITNESS if f not in THESIS_FITNESS))
+    return TrialResult(
+        seed=int(seed),
+        dx_m=dx,
+        dy_m=dy,
+        time_s=time_s,
+        fell=bool(fell),
+        fitness={f: float(FITNESS[f](summary)) for f in names},
+        perturbation=sim.perturbation.to_dict(),
+        status="diverged" if sim.diverged else "ok",
+        error=sim.diverged,
+        sim_seconds=sim.time,
+        log=None if rec is None else rec.arrays(k),
+    )
+
+
+class _Recorder:
+    """Time series of one trial, preallocated for the whole trial."""
+
+    def __init__(self, sim: Simulator, n: int):
+        self.sim = sim
+        self.t = np.zeros(n)
+        self.qpos = np.zeros((n, sim.model.nq))
+        self.foot = np.zeros((n, 2, 3))
+        self.ref = np.zeros((n, 2))
+        self.rpy = np.zeros((n, 3))
+        self.tilt = np.zeros(n)
+        self.q = np.zeros((n, robot.DOF))
+        self.targets = np.zeros((n, robot.DOF))
+
+    def before(self, k: int, targets: np.ndarray) -> None:
+        self.targets[k] = targets
+
+    def after(self, k: int) -> None:
+        s = self.sim
+        self.t[k] = s.time
+        self.qpos[k] = s.data.qpos
+        self.foot[k] = s.foot_positions()
+        self.ref[k] = s.reference_xy()
+        self.rpy[k] = s.state.imu_rpy[_CHEST]
+        self.tilt[k] = s.trunk_tilt_deg()
+        self.q[k] = s.state.q
+
+    def arrays(self, k: int) -> dict[str, np.ndarray]:
+        return {
+            "t": self.t[:k],
+            "qpos": self.qpos[:k],
+            "foot_pos": self.foot[:k],
+            "ref_xy": self.ref[:k],
+            "trunk_rpy": self.rpy[:k],
+            "tilt_deg": self.tilt[:k],
+            "waist_q": self.q[:k][:, _WAIST],
+            "waist_target": self.targets[:k][:, _WAIST],
+            "q": self.q[:k],
+            "targets": self.targets[:k],
+            "joint_names": np.array(robot.JOINTS),
+        }
+
+
+def save_log(log: dict[str, np.ndarray], path) -> None:
+    """Write a trial log as a plain .npz (no pickled objects)."""
+    np.savez_compressed(path, **log)

@@ -1,0 +1,89 @@
+import math
+
+import pytest
+
+from marta.errors import MartaInputError
+from marta.fitness import (
+    FITNESS,
+    THESIS_FITNESS,
+    EpisodeSummary,
+    evaluate_all,
+    ff1,
+    ff2,
+    ff3,
+    ff4,
+    fitness_of,
+)
+
+
+def ep(dx, dy=0.0, t=35.0, fell=False, duration=35.0):
+    return EpisodeSummary(dx_m=dx, dy_m=dy, time_s=t, fell=fell, duration_s=duration)
+
+
+def test_ff1_forward_only():
+    assert ff1(ep(1.5)) == pytest.approx(150.0)
+    assert ff1(ep(-0.7)) == 0.0
+    assert ff1(ep(0.0, dy=3.0)) == 0.0
+
+
+def test_ff2_adds_time():
+    assert ff2(ep(1.5, t=35.0)) == pytest.approx(150.0 + 28.0)
+    assert ff2(ep(-2.0, t=10.0, fell=True)) == pytest.approx(8.0)
+
+
+def test_ff3_discounts_lateral_drift():
+    assert ff3(ep(1.0, dy=-0.2, t=20.0, fell=True)) == pytest.approx(100 * (1.0 - 0.2) + 16.0)
+    assert ff3(ep(-1.0, dy=0.3, t=5.0, fell=True)) == pytest.approx(-30.0 + 4.0)
+
+
+def test_ff4_diagonal_and_negative_dx():
+    dx, dy = 0.6, 0.8
+    assert ff4(ep(dx, dy)) == pytest.approx(100 * (0.6 + 0.25 * 1.0) + 3.5)
+    # dx is not clipped in eq. 113: walking backwards is punished
+    assert ff4(ep(-0.6, 0.8)) == pytest.approx(100 * (-0.6 + 0.25) + 3.5)
+
+
+@pytest.mark.parametrize(
+    "t,fell,penalty",
+    [(14.99, True, -30.0), (15.0, True, 0.0), (2.0, True, -30.0), (35.0, False, 0.0)],
+)
+def test_ff4_penalty_rule(t, fell, penalty):
+    s = ep(0.5, 0.0, t=t, fell=fell)
+    base = 100 * (0.5 + 0.25 * 0.5) + 0.1 * t
+    assert ff4(s) == pytest.approx(base + penalty)
+
+
+def test_ff4_no_penalty_when_not_fallen_in_a_short_trial():
+    # a 10 s trial that ends standing is not a fall before 15 s
+    assert ff4(ep(0.0, t=10.0, fell=False, duration=10.0)) == pytest.approx(1.0)
+
+
+def test_registry_and_evaluate_all():
+    assert list(THESIS_FITNESS) == ["FF1", "FF2", "FF3", "FF4"]
+    assert FITNESS["FF3"] is ff3
+    s = ep(1.0, 0.1, t=12.0, fell=True)
+    got = evaluate_all(s)
+    assert list(got) == ["FF1", "FF2", "FF3", "FF4"]
+    assert got == {"FF1": ff1(s), "FF2": ff2(s), "FF3": ff3(s), "FF4": ff4(s)}
+    assert all(isinstance(v, float) for v in got.values())
+    assert evaluate_all(s, ["FF4"]) == {"FF4": ff4(s)}
+
+
+def test_fitness_of():
+    assert fitness_of("FF2") is ff2
+    assert fitness_of("ff4") is ff4
+    with pytest.raises(MartaInputError, match="FF1, FF2, FF3, FF4"):
+        fitness_of("FF9")
+
+
+def test_summary_validation_and_time_cap():
+    with pytest.raises(ValueError, match="dx_m"):
+        ep(math.nan)
+    with pytest.raises(ValueError, match="time_s"):
+        ep(0.0, t=-1.0)
+    with pytest.raises(ValueError, match="exceeds"):
+        ep(0.0, t=36.0)
+    s = ep(0.0, t=35.0 + 1e-12)  # step-counting rounding is tolerated and capped
+    assert s.t == 35.0
+    with pytest.raises(AttributeError):
+        s.dx_m = 1.0  # frozen

@@ -1,0 +1,155 @@
+import mujoco
+import numpy as np
+import pytest
+
+from marta import robot
+from marta.errors import MartaInputError
+from marta.sim import (
+    ROBUST_PERTURBATION,
+    PerturbationConfig,
+    SimConfig,
+    Simulator,
+)
+
+
+def test_scene_steps_random_targets_without_warnings(sim: Simulator):
+    rng = np.random.default_rng(0)
+    sim.reset(0)
+    for _ in range(100):  # 1 s
+        targets = rng.uniform(sim.ctrl_low, sim.ctrl_high)
+        sim.step(targets)
+        assert sim.diverged is None
+    assert all(w.number == 0 for w in sim.data.warning)
+    assert np.isfinite(sim.data.qpos).all()
+
+
+def test_stands_ten_seconds_at_home(sim: Simulator):
+    sim.reset(0)
+    tilt = 0.0
+    for _ in range(1000):
+        sim.step(sim.home_targets)
+        tilt = max(tilt, sim.trunk_tilt_deg())
+        assert not sim.fallen
+    assert tilt < 5.0
+
+
+def _trajectory(sim: Simulator, seed: int, n: int = 150) -> np.ndarray:
+    sim.reset(seed)
+    rng = np.random.default_rng(1)
+    out = []
+    for _ in range(n):
+        t = sim.home_targets + rng.normal(0, 0.05, robot.DOF)
+        st = sim.step(t)
+        out.append(np.concatenate([sim.data.qpos, st.imu_rpy.ravel()]))
+    return np.array(out)
+
+
+def test_same_seed_bit_identical_different_seed_differs():
+    s = Simulator(SimConfig(perturbation=ROBUST_PERTURBATION))
+    a = _trajectory(s, 5)
+    b = _trajectory(Simulator(SimConfig(perturbation=ROBUST_PERTURBATION)), 5)
+    c = _trajectory(s, 6)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_perturbations_are_drawn_and_zero_allowed():
+    s = Simulator(SimConfig(perturbation=ROBUST_PERTURBATION))
+    s.reset(1)
+    p = s.perturbation
+    assert 0.7 <= p.friction_scale <= 1.3 and 0.85 <= p.servo_gain_scale <= 1.15
+    assert p.joint_noise_rad == 0.02 and p.imu_noise_deg == 0.5
+    assert s.model.geom_friction[0, 0] == pytest.approx(p.friction_scale)
+    s0 = Simulator(SimConfig(perturbation=PerturbationConfig()))
+    s0.reset(1)
+    assert s0.perturbation.friction_scale == 1.0 and s0.perturbation.servo_gain_scale == 1.0
+    assert np.allclose(s0.state.q, s0.home_targets, atol=robot.JOINTS and 2e-3)
+
+
+def test_state_is_read_only_view(sim: Simulator):
+    st = sim.reset(0)
+    with pytest.raises(ValueError):
+        st.q[0] = 1.0
+    assert st.q.shape == (25,) and st.imu_rpy.shape == (4, 3) and st.foot_force.shape == (2, 7)
+
+
+def test_foot_forces_carry_body_weight(sim: Simulator):
+    sim.reset(0)
+    for _ in range(50):
+        st = sim.step(sim.home_targets)
+    assert st.foot_force.sum() == pytest.approx(8.0 * 9.81, rel=0.05)
+    assert (st.foot_force[:, :6] > 0).all()  # every sole pad is loaded when standing
+
+
+def test_imu_pitch_sign_is_forward_lean(sim: Simulator):
+    sim.reset(0)
+    d = sim.data
+    d.qpos[sim._joint_qadr[robot.JOINT_INDEX["waist_pitch"]]] = 0.3
+    mujoco.mj_forward(sim.model, d)
+    sim._read_sensors()
+    assert sim.state.imu_rpy[0, 1] == pytest.approx(0.3, abs=2e-3)
+
+
+def test_fall_detection_and_push(sim: Simulator):
+    sim.reset(0)
+    sim.push((80.0, 0.0, 0.0), 0.2)
+    for _ in range(300):
+        sim.step(sim.home_targets)
+        if sim.fallen:
+            break
+    assert sim.fallen
+
+
+@pytest.mark.parametrize("bad", [np.zeros(24), np.zeros((25, 1)), [0.0] * 25])
+def test_bad_target_shape(sim: Simulator, bad):
+    sim.reset(0)
+    with pytest.raises(MartaInputError, match="shape"):
+        sim.step(bad)
+
+
+def test_nan_targets_rejected(sim: Simulator):
+    sim.reset(0)
+    t = sim.home_targets.copy()
+    t[3] = np.nan
+    with pytest.raises(MartaInputError, match="NaN"):
+        sim.step(t)
+
+
+def test_divergence_reported_not_raised():
+    s = Simulator()
+    s.reset(0)
+    s.data.qvel[:] = 1e12  # blow the physics up
+    s.step(s.home_targets)
+    for _ in range(5):
+        if s.diverged:
+            break
+        s.step(s.home_targets)
+    assert s.diverged and s.fallen
+
+
+@pytest.mark.parametrize("kw, field", [
+    ({"ctrl_dt": 0.005, "sim_dt": 0.002}, "ctrl_dt"),
+    ({"sim_dt": 0.0}, "sim_dt"),
+    ({"perturbation": None}, None),
+])
+def test_bad_config(kw, field):
+    if field is None:
+        return
+    with pytest.raises(MartaInputError, match=field):
+        SimConfig(**kw)
+
+
+@pytest.mark.parametrize("kw, field", [
+    ({"joint_noise_rad": -1}, "joint_noise_rad"),
+    ({"friction_range": (1.2, 0.8)}, "friction_range"),
+    ({"imu_noise_deg": float("nan")}, "imu_noise_deg"),
+])
+def test_bad_perturbation(kw, field):
+    with pytest.raises(MartaInputError, match=field):
+        PerturbationConfig(**kw)
+
+
+def test_reference_is_mid_ankle(sim: Simulator):
+    sim.reset(0)
+    feet = sim.foot_positions()
+    assert np.allclose(sim.reference_xy(), feet[:, :2].mean(axis=0))
