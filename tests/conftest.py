@@ -17,8 +17,17 @@ def sim() -> Simulator:
 @pytest.fixture()
 def genome_file(tmp_path):
     """A walking-ish genome inside Table 6 bounds, as a JSON file."""
-    g = {"T": 0.8, "D_plus": 0.1, "A_plvP": -0.15, "O_plvP": 0.12, "A_plvR": 0.06,
-         "t2_plvR": 0.0, "C_knP": -0.3, "O_knP": -0.25, "t2_knP": 0.0}
+    g = {
+        "T": 0.8,
+        "D_plus": 0.1,
+        "A_plvP": -0.15,
+        "O_plvP": 0.12,
+        "A_plvR": 0.06,
+        "t2_plvR": 0.0,
+        "C_knP": -0.3,
+        "O_knP": -0.25,
+        "t2_knP": 0.0,
+    }
     p = tmp_path / "g.json"
     p.write_text(json.dumps(g))
     return p
@@ -26,8 +35,9 @@ def genome_file(tmp_path):
 
 def run_cli(*args: str, check: bool = False) -> subprocess.CompletedProcess:
     """Run `marta` in a subprocess (the real console entry point)."""
-    r = subprocess.run([sys.executable, "-m", "marta.cli", *args], capture_output=True,
-                       text=True, timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-m", "marta.cli", *args], capture_output=True, text=True, timeout=600
+    )
     if check and r.returncode != 0:
         raise AssertionError(f"marta {' '.join(args)} -> {r.returncode}\n{r.stderr}")
     return r

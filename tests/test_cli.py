@@ -5,10 +5,9 @@ import json
 import numpy as np
 import pytest
 
+from conftest import run_cli
 from marta.cli import main
 from marta.control.tfs import genome_from_dict, thesis_angles
-
-from conftest import run_cli
 
 
 def test_info_json_facts(capsys):
@@ -46,14 +45,17 @@ def test_stand_deterministic_and_upright():
     assert set(out) >= {"fell", "seconds", "max_trunk_tilt_deg", "drift_m"}
 
 
-@pytest.mark.parametrize("args", [
-    ["stand", "--seconds", "-1"],
-    ["stand", "--waist", "wobbly"],
-    ["stand", "--push-n", "10", "--push-at", "20", "--seconds", "5"],
-    ["walk", "--genome", "/nonexistent.json"],
-    ["train", "--experiment", "EXP-99", "--out", "/tmp/never"],
-    ["frobnicate"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["stand", "--seconds", "-1"],
+        ["stand", "--waist", "wobbly"],
+        ["stand", "--push-n", "10", "--push-at", "20", "--seconds", "5"],
+        ["walk", "--genome", "/nonexistent.json"],
+        ["train", "--experiment", "EXP-99", "--out", "/tmp/never"],
+        ["frobnicate"],
+    ],
+)
 def test_bad_arguments_exit_2(args, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
@@ -61,8 +63,17 @@ def test_bad_arguments_exit_2(args, capsys):
 
 
 def test_genome_out_of_bounds_names_gene(tmp_path, capsys):
-    g = {"T": 5.0, "D_plus": 0.1, "A_plvP": 0.2, "O_plvP": 0.0, "A_plvR": 0.05,
-         "t2_plvR": 0.0, "C_knP": 0.3, "O_knP": -0.3, "t2_knP": 0.0}
+    g = {
+        "T": 5.0,
+        "D_plus": 0.1,
+        "A_plvP": 0.2,
+        "O_plvP": 0.0,
+        "A_plvR": 0.05,
+        "t2_plvR": 0.0,
+        "C_knP": 0.3,
+        "O_knP": -0.3,
+        "t2_knP": 0.0,
+    }
     p = tmp_path / "g.json"
     p.write_text(json.dumps(g))
     for cmd in (["trajectory", "--genome", str(p)], ["walk", "--genome", str(p), "--json"]):
@@ -74,8 +85,21 @@ def test_genome_out_of_bounds_names_gene(tmp_path, capsys):
 def test_trajectory_csv_matches_equations(genome_file, capsys):
     assert main(["trajectory", "--genome", str(genome_file), "--seconds", "6", "--csv"]) == 0
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
-    assert list(rows[0]) == ["t", "d_f", "RplvP", "LplvP", "RknP", "LknP", "RplvR", "LplvR",
-                             "shP", "RankP", "LankP", "RankR", "LankR"]
+    assert list(rows[0]) == [
+        "t",
+        "d_f",
+        "RplvP",
+        "LplvP",
+        "RknP",
+        "LknP",
+        "RplvR",
+        "LplvR",
+        "shP",
+        "RankP",
+        "LankP",
+        "RankR",
+        "LankR",
+    ]
     assert len(rows) == 600
     t = np.array([float(r["t"]) for r in rows])
     ref = thesis_angles(t, genome_from_dict(json.loads(genome_file.read_text())))
@@ -87,8 +111,17 @@ def test_trajectory_csv_matches_equations(genome_file, capsys):
 def test_experiments_json(capsys):
     assert main(["experiments", "--json"]) == 0
     names = set(json.loads(capsys.readouterr().out)["experiments"])
-    assert {"EXP-01", "EXP-02", "EXP-03", "EXP-04", "EXP-05", "ANK-01", "ANK-02", "ANK-03",
-            "FINAL"} <= names
+    assert {
+        "EXP-01",
+        "EXP-02",
+        "EXP-03",
+        "EXP-04",
+        "EXP-05",
+        "ANK-01",
+        "ANK-02",
+        "ANK-03",
+        "FINAL",
+    } <= names
 
 
 def test_view_without_display_is_clear(monkeypatch, capsys):

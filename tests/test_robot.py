@@ -9,9 +9,24 @@ from marta.sim import SCENE_XML, Simulator
 
 DESIGN_ORDER = (
     ["waist_yaw", "waist_roll", "waist_pitch"]
-    + [f"{s}_{j}" for s in ("left", "right") for j in
-       ("hip_yaw", "hip_roll", "hip_pitch", "knee_pitch", "ankle_pitch", "ankle_roll", "toe_pitch")]
-    + [f"{s}_{j}" for s in ("left", "right") for j in ("shoulder_pitch", "shoulder_roll", "elbow_pitch")]
+    + [
+        f"{s}_{j}"
+        for s in ("left", "right")
+        for j in (
+            "hip_yaw",
+            "hip_roll",
+            "hip_pitch",
+            "knee_pitch",
+            "ankle_pitch",
+            "ankle_roll",
+            "toe_pitch",
+        )
+    ]
+    + [
+        f"{s}_{j}"
+        for s in ("left", "right")
+        for j in ("shoulder_pitch", "shoulder_roll", "elbow_pitch")
+    ]
     + ["neck_yaw", "head_pitch"]
 )
 
@@ -34,7 +49,8 @@ def test_model_facts_match_design(sim: Simulator):
         dof = m.jnt_dofadr[m.actuator_trnid[i, 0]]
         # back-EMF damping makes the torque vanish at the no-load speed
         assert m.actuator_forcerange[i, 1] / m.dof_damping[dof] == pytest.approx(
-            spec.no_load_speed_rad_s, rel=2e-3)
+            spec.no_load_speed_rad_s, rel=2e-3
+        )
     assert robot.MX64T.stall_torque_nm == 7.3
     assert robot.MX64T.no_load_speed_rad_s == pytest.approx(8.168, abs=1e-3)
     assert robot.AX12.stall_torque_nm == 1.5

@@ -127,11 +127,14 @@ def test_divergence_reported_not_raised():
     assert s.diverged and s.fallen
 
 
-@pytest.mark.parametrize("kw, field", [
-    ({"ctrl_dt": 0.005, "sim_dt": 0.002}, "ctrl_dt"),
-    ({"sim_dt": 0.0}, "sim_dt"),
-    ({"perturbation": None}, None),
-])
+@pytest.mark.parametrize(
+    "kw, field",
+    [
+        ({"ctrl_dt": 0.005, "sim_dt": 0.002}, "ctrl_dt"),
+        ({"sim_dt": 0.0}, "sim_dt"),
+        ({"perturbation": None}, None),
+    ],
+)
 def test_bad_config(kw, field):
     if field is None:
         return
@@ -139,11 +142,14 @@ def test_bad_config(kw, field):
         SimConfig(**kw)
 
 
-@pytest.mark.parametrize("kw, field", [
-    ({"joint_noise_rad": -1}, "joint_noise_rad"),
-    ({"friction_range": (1.2, 0.8)}, "friction_range"),
-    ({"imu_noise_deg": float("nan")}, "imu_noise_deg"),
-])
+@pytest.mark.parametrize(
+    "kw, field",
+    [
+        ({"joint_noise_rad": -1}, "joint_noise_rad"),
+        ({"friction_range": (1.2, 0.8)}, "friction_range"),
+        ({"imu_noise_deg": float("nan")}, "imu_noise_deg"),
+    ],
+)
 def test_bad_perturbation(kw, field):
     with pytest.raises(MartaInputError, match=field):
         PerturbationConfig(**kw)

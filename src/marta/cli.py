@@ -271,7 +271,7 @@ def cmd_walk(args: argparse.Namespace) -> int:
         from marta.report.video import render_trial_video
 
         path = Path(args.video)
-        render_trial_video(first_log, path, title=f"{exp.name}")
+        render_trial_video(first_log, path, label=exp.name)
         save_log(first_log, path.with_suffix(".npz"))
         out["video"] = str(path)
     _out(args, out)

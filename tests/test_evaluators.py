@@ -1,0 +1,78 @@
+import numpy as np
+import pytest
+
+from marta.control.tfs import LOWER, UPPER
+from marta.errors import MartaInputError
+from marta.evaluators import (
+    FAULT_ENV,
+    EvalResult,
+    EvalSpec,
+    ProcessEvaluator,
+    SerialEvaluator,
+    fill_failures,
+    make_evaluator,
+)
+from marta.experiments import get_experiment
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return EvalSpec.make(get_experiment("EXP-05"), "FF4", trials=2, seconds=1.0, run_seed=7)
+
+
+@pytest.fixture(scope="module")
+def genomes():
+    rng = np.random.default_rng(0)
+    return rng.uniform(LOWER, UPPER, (5, 9))
+
+
+def _fits(results):
+    return [(r.genome_id, r.fitness, r.status, [t["seed"] for t in r.trials]) for r in results]
+
+
+def test_serial_equals_process_pool(spec, genomes):
+    ids = list(range(10, 15))
+    a = SerialEvaluator(spec).evaluate(ids, genomes)
+    with ProcessEvaluator(spec, workers=2) as ev:
+        b = ev.evaluate(ids, genomes)
+    assert _fits(a) == _fits(b)
+    assert all(len(r.trials) == 2 for r in a)
+    assert a[0].fitness == pytest.approx(np.mean([t["fitness"]["FF4"] for t in a[0].trials]))
+
+
+def test_worker_crash_costs_one_evaluation(spec, genomes, monkeypatch):
+    monkeypatch.setenv(FAULT_ENV, "crash:11")
+    ids = list(range(10, 15))
+    with ProcessEvaluator(spec, workers=2) as ev:
+        res = ev.evaluate(ids, genomes)
+        assert res[1].status == "crashed" and res[1].attempts == 2
+        others = [r for r in res if r.genome_id != 11]
+        assert all(r.status == "ok" for r in others)
+        assert res[1].fitness == min(r.fitness for r in others)
+        # the pool was rebuilt and keeps working
+        again = ev.evaluate([20], genomes[:1])
+        assert again[0].status == "ok"
+
+
+def test_crash_once_is_retried_to_the_same_result(spec, genomes, monkeypatch):
+    ids = list(range(10, 15))
+    ref = SerialEvaluator(spec).evaluate(ids, genomes)
+    monkeypatch.setenv(FAULT_ENV, "crash-once:12")
+    with ProcessEvaluator(spec, workers=2) as ev:
+        res = ev.evaluate(ids, genomes)
+    assert _fits(res) == _fits(ref)
+    assert res[2].attempts == 2
+
+
+def test_fill_failures_uses_batch_worst():
+    rs = [EvalResult(0, 3.0), EvalResult(1, float("nan"), status="diverged"), EvalResult(2, -1.0)]
+    assert [r.fitness for r in fill_failures(rs)] == [3.0, -1.0, -1.0]
+
+
+def test_bad_backend(spec):
+    with pytest.raises(MartaInputError, match="backend"):
+        make_evaluator(spec, "dask")
+    with pytest.raises(MartaInputError, match="workers"):
+        ProcessEvaluator(spec, workers=0)
+    with pytest.raises(MartaInputError, match="FF9"):
+        EvalSpec.make(get_experiment("EXP-05"), "FF9", 1, 1.0, 0)
