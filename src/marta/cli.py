@@ -359,21 +359,22 @@ def _train(run, args: argparse.Namespace) -> int:
     cfg = run.config
     per_gen = len(run.optimizer.ask()) if not run.done else 0
     total = _planned_evaluations(cfg)
-    bar = _progress_bar(total, run.next_id, quiet=getattr(args, "quiet", False))
-    ev = make_evaluator(
-        cfg.spec(), cfg.backend, cfg.workers, cfg.ray_address, progress=bar.update if bar else None
-    )
     print(
         f"training {cfg.experiment['name']} with {cfg.optimizer} ({cfg.fitness}), "
         f"{per_gen} genomes/generation, {cfg.trials} x {cfg.seconds:g} s trials, "
         f"{cfg.backend} backend -> {run.path}",
         file=sys.stderr,
     )
+    bar = _progress_bar(total, run.next_id, quiet=getattr(args, "quiet", False))
+    ev = make_evaluator(
+        cfg.spec(), cfg.backend, cfg.workers, cfg.ray_address, progress=bar.update if bar else None
+    )
 
     def on_gen(row: dict) -> None:
         if bar:
             bar.set_postfix_str(
-                f"gen {int(row['generation'])} best {row['best']:.2f} mean {row['mean']:.2f}",
+                f"gen {row['generation']} best {float(row['best']):.2f} "
+                f"mean {float(row['mean']):.2f}",
                 refresh=True,
             )
 
