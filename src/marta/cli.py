@@ -454,13 +454,15 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    """Compare several run directories."""
-    from marta.report.html import write_comparison
+    """Compare several run directories (markdown table + compare.md/json/png)."""
+    from marta.report.html import compare_runs, write_comparison
 
-    out_dir = Path(args.out) if args.out else Path(args.dirs[0]).parent
-    md, rows = write_comparison([Path(d) for d in args.dirs], out_dir)
+    dirs = [Path(d) for d in args.dirs]
+    out_dir = Path(args.out) if args.out else dirs[0].parent
+    md, rows = compare_runs(dirs)
+    files = write_comparison(dirs, out_dir)
     if args.json:
-        _out(args, {"runs": rows, "out": str(out_dir)})
+        _out(args, {"runs": rows, "files": {k: str(v) for k, v in files.items()}})
     else:
         print(md)
     return 0

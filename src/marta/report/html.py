@@ -191,10 +191,16 @@ def _last(history: Mapping[str, np.ndarray], column: str) -> float | None:
     return _finite(values[-1])
 
 
+def _experiment_name(config: Mapping[str, Any]) -> str | None:
+    """The experiment's name; config.json holds the whole resolved experiment."""
+    e = config.get("experiment")
+    return e.get("name") if isinstance(e, Mapping) else e
+
+
 def run_label(run: RunData) -> str:
     """Short label ``experiment / optimizer / seed N`` from a run's config."""
     cfg = run.config
-    experiment = cfg.get("experiment") or run.best.get("experiment") or run.path.name
+    experiment = _experiment_name(cfg) or run.best.get("experiment") or run.path.name
     parts = [str(experiment)]
     if cfg.get("optimizer"):
         parts.append(str(cfg["optimizer"]))
@@ -616,7 +622,7 @@ def _summary_row(run: RunData) -> dict[str, Any]:
     row = {
         "run_dir": str(run.path),
         "label": run_label(run),
-        "experiment": run.config.get("experiment") or run.best.get("experiment"),
+        "experiment": _experiment_name(run.config) or run.best.get("experiment"),
         "optimizer": run.config.get("optimizer"),
         "seed": run.config.get("seed"),
         "fitness_function": run.config.get("fitness"),

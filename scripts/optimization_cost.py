@@ -1,0 +1,116 @@
+"""Optimization cost and GA vs CMA-ES (issue 8, items 3-4), from finished run directories.
+
+For each run: the number of genome evaluations before the first genome that stayed up the
+full trial in all its trials (from evaluations.csv), and best fitness against evaluations
+(from history.csv). Prints the per-optimizer medians and writes one plot of the median best
+fitness against evaluations, GA vs CMA-ES.
+
+Usage:
+    python scripts/optimization_cost.py results/cost/ga_s1 results/cost/ga_s2 ... \
+        --out results/cost
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def first_stable(run: Path) -> int | None:
+    """1-based count of evaluations up to and including the first all-trials-up genome."""
+    cfg = json.loads((run / "config.json").read_text())
+    seconds, trials = float(cfg["seconds"]), int(cfg["trials"])
+    with open(run / "evaluations.csv", newline="") as f:
+        for k, row in enumerate(csv.DictReader(f), 1):
+            if row["status"] == "ok" and all(
+                row[f"t{i}_fell"] == "0" and float(row[f"t{i}_time_s"]) >= seconds
+                for i in range(trials)
+            ):
+                return k
+    return None
+
+
+def curve(run: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(evaluations, best-so-far fitness) per generation."""
+    with open(run / "history.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    return (
+        np.array([float(r["evaluations"]) for r in rows]),
+        np.array([float(r["best"]) for r in rows]),
+    )
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("runs", nargs="+")
+    p.add_argument("--out", required=True)
+    a = p.parse_args()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    by_opt: dict[str, list[dict]] = {}
+    for r in map(Path, a.runs):
+        cfg = json.loads((r / "config.json").read_text())
+        ev, best = curve(r)
+        by_opt.setdefault(cfg["optimizer"], []).append(
+            {
+                "run": str(r),
+                "seed": cfg["seed"],
+                "first_stable": first_stable(r),
+                "evaluations": int(ev[-1]),
+                "best": float(best[-1]),
+                "ev": ev,
+                "curve": best,
+            }
+        )
+    summary = {}
+    for opt, runs in by_opt.items():
+        fs = [x["first_stable"] for x in runs]
+        found = [x for x in fs if x is not None]
+        # an unfound run counts as "more than its budget" for the median
+        med = float(np.median([x if x is not None else np.inf for x in fs]))
+        summary[opt] = {
+            "runs": [{k: v for k, v in x.items() if k not in ("ev", "curve")} for x in runs],
+            "median_first_stable": None if not np.isfinite(med) else med,
+            "found_in": f"{len(found)}/{len(fs)}",
+        }
+    (out / "optimization_cost.json").write_text(json.dumps(summary, indent=2) + "\n")
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 4.5), dpi=110)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for opt, runs in sorted(by_opt.items()):
+        grid = np.linspace(0, min(x["ev"][-1] for x in runs), 200)
+        ys = np.array(
+            [np.interp(grid, x["ev"], np.maximum.accumulate(x["curve"]), left=np.nan) for x in runs]
+        )
+        med = np.nanmedian(ys, axis=0)
+        label = {"ga": "steady-state GA", "cma": "CMA-ES"}.get(opt, opt)
+        line = ax.plot(grid, med, lw=2, label=f"{label}: median of {len(runs)} seeds")[0]
+        ax.fill_between(
+            grid, np.nanmin(ys, axis=0), np.nanmax(ys, axis=0), color=line.get_color(), alpha=0.15
+        )
+    ax.set_xlabel("genome evaluations")
+    ax.set_ylabel("best fitness so far")
+    ax.set_title("GA vs CMA-ES at equal budgets (band: min-max over seeds)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out / "ga_vs_cma.png")
+    for opt, s in summary.items():
+        print(
+            f"{opt}: median evaluations to the first all-trials-stable genome = "
+            f"{s['median_first_stable']} (found in {s['found_in']} runs)"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,640 @@
+"""Waist PID tuning on the simulated robot (thesis §7.1.1–7.1.2; DESIGN §4 ``marta tune``).
+
+This module supplies the robot *plants* that the plant-agnostic tuners in
+:mod:`marta.tuning.ziegler_nichols` and :mod:`marta.tuning.qlearning` need, and the
+:func:`tune` entry point behind ``marta tune``. Every plant is the robot standing at ``home``
+with no gait (genome ``None``), perturbations off (``PerturbationConfig()``: no joint, IMU,
+friction or servo randomisation), and only the tuned waist DOF moving; the other two waist
+DOFs are held at ``home`` (mode ``fixed``), as the thesis tuned one joint at a time. One
+`Simulator` is reused for all runs, so every figure is deterministic.
+
+Plants and rules:
+
+* **Ultimate gain** (Table 2): :meth:`WaistPlant.simulate_p` closes a P-only loop from the
+  chest-IMU angle about the joint's axis to the joint's target, with the set-point at the
+  chest angle the robot has at ``home`` (so the loop starts at rest), and excites it with a
+  short pulse added to the joint target. Above the critical gain the waist servo saturates
+  and settles into a bounded limit cycle, so the robot never has to fall for the search to
+  find Ku; a fall still counts as "growing". ``kp = 0.6 Ku``, ``ki = kp/(0.5 Tu)``,
+  ``kd = kp·0.125 Tu``.
+* **Step response** (Table 1): :meth:`WaistPlant.simulate_step` steps the joint's target open
+  loop and records the chest angle. The standard Ziegler–Nichols PID row is used,
+  ``kp = 1.2 T/(K L)``, ``ki = kp/(2 L)``, ``kd = kp·0.5 L`` (the thesis prints 0.9 T/L, a
+  repeat of the PI row), divided by the static plant gain K because our step is not a unit
+  one and the chest does not follow the waist 1:1. The waist servo is an underdamped
+  position loop, so the chest's response overshoots (roll ≈ 25 %, yaw ≈ 36 % in this model):
+  it is not strictly S-shaped. The tangent construction only uses the rise up to the
+  inflection, so overshoots up to :data:`STEP_MAX_OVERSHOOT` are accepted and reported as
+  ``overshoot`` with a note; the rule is then applied outside its assumptions.
+* **Q-learning** (§7.1.2): :func:`marta.tuning.qlearning.qlearning_tuning` with the thesis's
+  7 actions, ε = 0.6, α = 0.1, γ = 0.9, starting at this joint's Ziegler–Nichols
+  (ultimate-gain) gains, on the grid :data:`ROBOT_STEPS` and with :class:`RobotReward`.
+
+Units: our PID (:class:`marta.control.pid.PID`) is continuous, kp [rad/rad], ki [1/s],
+kd [s]; the thesis's gains are per 50 ms V-REP step (see `marta.control.waist`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from marta import robot
+from marta.control.decoupled import ControllerConfig
+from marta.control.pid import PID
+from marta.control.waist import (
+    TABLE7_GAINS,
+    THESIS_QLEARNING_PITCH,
+    WaistConfig,
+    from_discrete,
+)
+from marta.errors import MartaInputError
+from marta.sim import PerturbationConfig, SimConfig, Simulator
+from marta.tuning.qlearning import THESIS_START_GAINS, THESIS_STEPS, qlearning_tuning
+from marta.tuning.ziegler_nichols import (
+    PIDGains,
+    find_ultimate_gain,
+    step_response_tuning,
+)
+
+__all__ = [
+    "JOINT_AXIS",
+    "METHODS",
+    "ROBOT_STEPS",
+    "RobotReward",
+    "WaistPlant",
+    "robot_reward",
+    "tune",
+    "tuning_experiment",
+]
+
+#: Methods of ``marta tune --method``.
+METHODS: tuple[str, ...] = ("zn-ultimate", "zn-step", "qlearning")
+#: Chest-IMU column (roll, pitch, yaw) each waist DOF is controlled on (`control.waist`).
+JOINT_AXIS: dict[str, int] = {"waist_roll": 0, "waist_pitch": 1, "waist_yaw": 2}
+
+# ---- ultimate-gain plant ---------------------------------------------------------------
+#: P-gain search range [rad/rad]. The sweep's lowest gains decay on every waist DOF, and
+#: the critical gains measured in this model lie between 5 and 10.
+ULTIMATE_KP_RANGE: tuple[float, float] = (0.5, 50.0)
+#: Record length of one P-only run [s]: about 30 periods at Tu ≈ 0.1 s, enough for the
+#: amplitude-ratio fit, and short enough for ~20 runs in a few seconds.
+ULTIMATE_SECONDS = 3.0
+#: Excitation: a pulse added to the joint target, small enough that the loop starts in its
+#: linear range (the servo saturates at about ±0.015 rad of chest oscillation) [rad].
+PULSE_RAD = 0.01
+#: Pulse length [s].
+PULSE_S = 0.05
+
+# ---- step plant --------------------------------------------------------------------------
+#: Open-loop target step [rad]. Positive on every DOF: a backward waist-pitch step tips the
+#: whole robot slowly backwards, so its response never settles.
+STEP_RAD = 0.05
+#: Step record length [s]: the servo settles in ~0.3 s, the body lean in ~1 s.
+STEP_SECONDS = 1.5
+#: Largest overshoot of the step response accepted for the tangent fit (fraction).
+STEP_MAX_OVERSHOOT = 0.4
+
+# ---- Q-learning ----------------------------------------------------------------------------
+#: Grid steps (kp, ki [1/s], kd [s]): the thesis's (0.1, 0.001, 0.1) per-step steps at its
+#: 50 ms control step, i.e. `from_discrete(THESIS_STEPS)` = (0.1, 0.02, 0.005).
+ROBOT_STEPS: tuple[float, float, float] = from_discrete(THESIS_STEPS)
+#: The thesis's start gains in continuous units, used if the ZN start cannot be measured.
+THESIS_START_CONTINUOUS: tuple[float, float, float] = from_discrete(THESIS_START_GAINS.as_tuple())
+#: Seed of the reward's push sequence. Part of the reward's definition (not the learner's
+#: seed), so runs with different learner seeds optimise the same objective.
+REWARD_SEED = 0
+#: Reward episode length [s].
+REWARD_SECONDS = 5.0
+#: Number of pushes per reward episode, one a second from t = 1 s (plus a seeded jitter).
+REWARD_PUSHES = 4
+#: Push length [s] (the ``marta stand --push-n`` pulse).
+PUSH_S = 0.1
+#: Per joint: pushed body, unit direction (world frame) and largest force [N]. The forces
+#: are the largest the standing robot survives with reasonable gains (pitch 10 N and yaw
+#: 12 N tip it over whatever the waist does), so the reward ranks gains instead of falls.
+PUSH_SPEC: dict[str, tuple[str, tuple[float, float, float], float]] = {
+    "waist_pitch": ("chest", (1.0, 0.0, 0.0), 8.0),  # fore-aft on the chest
+    "waist_roll": ("chest", (0.0, 1.0, 0.0), 12.0),  # sideways on the chest
+    # A fore-aft push on one forearm, 0.15 m beside the waist axis, twists the trunk.
+    "waist_yaw": ("left_forearm", (1.0, 0.0, 0.0), 8.0),
+}
+#: Error counted for every control step after a fall [deg] (the fall criterion's tilt).
+FALL_ERROR_DEG = robot.FALL_TILT_DEG
+
+_UNITS = {"kp": "rad/rad", "ki": "1/s", "kd": "s"}
+
+
+def _check_joint(joint: str) -> int:
+    if joint not in JOINT_AXIS:
+        raise MartaInputError(
+            f"joint {joint!r} is not a waist DOF; allowed: {', '.join(JOINT_AXIS)}"
+        )
+    return JOINT_AXIS[joint]
+
+
+def _tuning_sim(sim: Simulator | None) -> Simulator:
+    if sim is None:
+        return Simulator(SimConfig(perturbation=PerturbationConfig()))
+    if sim.config.perturbation != PerturbationConfig():
+        raise MartaInputError("tuning needs a Simulator with perturbations off")
+    return sim
+
+
+def tuning_experiment(joint: str, gains: tuple[float, float, float] | None = None):
+    """The experiment every robot plant runs: EXP-05 with only ``joint`` under PID.
+
+    Args:
+        joint: Waist DOF under PID; the other two are ``fixed``.
+        gains: (kp [rad/rad], ki [1/s], kd [s]) of that DOF; default Table 7.
+
+    Returns:
+        An `marta.experiments.Experiment` with perturbations off (for `run_trial`).
+    """
+    from dataclasses import replace
+
+    from marta.experiments import EXPERIMENTS
+
+    _check_joint(joint)
+    base = EXPERIMENTS["EXP-05"]
+    waist = WaistConfig.make({joint: "PID"}, {joint: gains} if gains is not None else None)
+    return replace(
+        base,
+        name=f"TUNE-{joint}",
+        description=f"standing, {joint} PID, other waist DOFs fixed, no perturbations",
+        controller=replace(base.controller, waist=waist),
+        perturbation=PerturbationConfig(),
+    )
+
+
+class WaistPlant:
+    """Open- and closed-loop experiments on one waist DOF of the standing robot.
+
+    Args:
+        joint: ``waist_pitch``, ``waist_roll`` or ``waist_yaw``.
+        sim: Simulator to reuse (perturbations must be off); a new one when None.
+    """
+
+    def __init__(self, joint: str, sim: Simulator | None = None) -> None:
+        self.axis = _check_joint(joint)
+        self.joint = joint
+        self.sim = _tuning_sim(sim)
+        self.idx = robot.JOINT_INDEX[joint]
+        self.home = float(self.sim.home_targets[self.idx])
+        self.dt = self.sim.config.ctrl_dt
+        self.runs = 0
+
+    def simulate_p(
+        self,
+        kp: float,
+        seconds: float = ULTIMATE_SECONDS,
+        pulse_rad: float = PULSE_RAD,
+        pulse_s: float = PULSE_S,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """P-only closed loop after a pulse on the joint target.
+
+        Args:
+            kp: Proportional gain [rad of joint target per rad of chest angle].
+            seconds: Record length [s].
+            pulse_rad: Pulse added to the joint target [rad].
+            pulse_s: Pulse length [s].
+
+        Returns:
+            ``(t [s], y [rad])``, the chest angle about the joint's axis after each control
+            step; a fall or diverged physics ends the record with ``inf`` (read as growing).
+        """
+        sim = self.sim
+        state = sim.reset(0)
+        # Set-point = the home chest angle: the loop starts at rest and only the pulse
+        # excites it (set-point 0 would add a kp-sized step from the home lean).
+        y0 = float(state.imu_rpy[0, self.axis])
+        pid = PID(
+            kp,
+            0.0,
+            0.0,
+            self.dt,
+            float(sim.ctrl_low[self.idx]) - self.home,
+            float(sim.ctrl_high[self.idx]) - self.home,
+        )
+        targets = sim.home_targets.copy()
+        n = round(seconds / self.dt)
+        n_pulse = round(pulse_s / self.dt)
+        t = np.zeros(n)
+        y = np.zeros(n)
+        self.runs += 1
+        for k in range(n):
+            u = pid.update(y0, float(state.imu_rpy[0, self.axis]))
+            targets[self.idx] = self.home + u + (pulse_rad if k < n_pulse else 0.0)
+            state = sim.step(targets)
+            t[k] = state.time
+            y[k] = state.imu_rpy[0, self.axis]
+            if sim.fallen:
+                y[k] = math.inf
+                return t[: k + 1], y[: k + 1]
+        return t, y
+
+    def simulate_step(
+        self, u_step: float = STEP_RAD, seconds: float = STEP_SECONDS
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Open-loop step of the joint target at t = 0.
+
+        Args:
+            u_step: Target step [rad].
+            seconds: Record length [s].
+
+        Returns:
+            ``(t [s], y [rad])`` from t = 0 (the instant of the step, chest angle at rest)
+            to ``seconds``; non-finite samples if the robot fell.
+        """
+        sim = self.sim
+        state = sim.reset(0)
+        targets = sim.home_targets.copy()
+        targets[self.idx] = self.home + u_step
+        n = round(seconds / self.dt)
+        t = np.zeros(n + 1)
+        y = np.zeros(n + 1)
+        y[0] = state.imu_rpy[0, self.axis]
+        self.runs += 1
+        for k in range(1, n + 1):
+            state = sim.step(targets)
+            t[k] = state.time
+            y[k] = state.imu_rpy[0, self.axis]
+            if sim.fallen:
+                y[k:] = math.nan
+                break
+        return t, y
+
+
+@dataclass(frozen=True)
+class Push:
+    """One push of the reward episode.
+
+    Attributes:
+        t: Start time [s].
+        force: World-frame force [N].
+        body: Pushed body.
+    """
+
+    t: float
+    force: tuple[float, float, float]
+    body: str
+
+
+def push_sequence(joint: str, seed: int = REWARD_SEED) -> tuple[Push, ...]:
+    """The seeded pushes of the reward episode for one waist DOF.
+
+    Push i starts at 1 + i + U(0, 0.2) s; its force is ±U(0.5, 1)·F_max along the joint's
+    :data:`PUSH_SPEC` direction, the sign drawn at random.
+
+    Args:
+        joint: Waist DOF.
+        seed: Seed of the draw.
+
+    Returns:
+        :data:`REWARD_PUSHES` pushes, in time order.
+    """
+    _check_joint(joint)
+    body, direction, f_max = PUSH_SPEC[joint]
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(REWARD_PUSHES):
+        jitter = float(rng.uniform(0.0, 0.2))
+        mag = float(rng.uniform(0.5, 1.0)) * f_max * (1.0 if rng.random() < 0.5 else -1.0)
+        force = (mag * direction[0], mag * direction[1], mag * direction[2])
+        out.append(Push(round(1.0 + i + jitter, 2), force, body))
+    return tuple(out)
+
+
+class RobotReward:
+    """Q-learning reward: how steadily the gains hold the trunk of the pushed, standing robot.
+
+    ``reward(gains) = −RMS(e)`` [deg], where e is the chest-IMU angle about the joint's axis
+    minus the waist controller's set-point (0 for pitch and roll: trunk vertical; the start
+    heading for yaw), sampled every control step of a :data:`REWARD_SECONDS` episode with
+    the pushes of :func:`push_sequence`; every step after a fall counts as
+    :data:`FALL_ERROR_DEG`. The loop is the production waist controller (derivative filter,
+    rate gyro, anti-windup, joint-range limits), so the learnt gains are judged on what they
+    will actually run on. Deterministic (perturbations off), so
+    :func:`~marta.tuning.qlearning.qlearning_tuning` caches it per state.
+
+    Args:
+        joint: Waist DOF whose gains are scored.
+        seed: Seed of the push sequence.
+        sim: Simulator to reuse (perturbations off); a new one when None.
+        seconds: Episode length [s].
+    """
+
+    def __init__(
+        self,
+        joint: str,
+        seed: int = REWARD_SEED,
+        sim: Simulator | None = None,
+        seconds: float = REWARD_SECONDS,
+    ) -> None:
+        self.axis = _check_joint(joint)
+        self.joint = joint
+        self.seed = int(seed)
+        self.sim = _tuning_sim(sim)
+        self.seconds = float(seconds)
+        self.pushes = push_sequence(joint, seed)
+        self.evaluations = 0
+
+    def evaluate(self, gains: PIDGains | tuple[float, float, float]) -> dict[str, Any]:
+        """Run the episode and return its figures.
+
+        Args:
+            gains: (kp [rad/rad], ki [1/s], kd [s]).
+
+        Returns:
+            ``{"reward", "rms_deg", "max_deg", "fell", "time_up_s"}``.
+        """
+        from marta.rollout import make_controller
+
+        g = gains.as_tuple() if isinstance(gains, PIDGains) else tuple(map(float, gains))
+        sim = self.sim
+        waist = WaistConfig.make({self.joint: "PID"}, {self.joint: g})
+        ctrl = make_controller(ControllerConfig(waist=waist), None, sim)
+        state = sim.reset(0)
+        ctrl.reset(state)
+        ref = float(state.imu_rpy[0, 2]) if self.axis == 2 else 0.0
+        dt = sim.config.ctrl_dt
+        n = round(self.seconds / dt)
+        at = {round(p.t / dt): p for p in self.pushes}
+        err = np.full(n, FALL_ERROR_DEG)
+        k_up = n
+        self.evaluations += 1
+        for k in range(n):
+            p = at.get(k)
+            if p is not None:
+                sim.push(p.force, PUSH_S, p.body)
+            state = sim.step(ctrl.act(state))
+            if sim.fallen:
+                k_up = k
+                break
+            err[k] = math.degrees(float(state.imu_rpy[0, self.axis]) - ref)
+        rms = float(np.sqrt(np.mean(err * err)))
+        return {
+            "reward": -rms,
+            "rms_deg": rms,
+            "max_deg": float(np.max(np.abs(err))),
+            "fell": k_up < n,
+            "time_up_s": k_up * dt,
+        }
+
+    def __call__(self, gains: PIDGains) -> float:
+        """``−RMS`` chest error [deg] of the episode (higher is better)."""
+        return float(self.evaluate(gains)["reward"])
+
+
+def robot_reward(
+    joint: str = "waist_pitch", seed: int = REWARD_SEED, sim: Simulator | None = None
+) -> RobotReward:
+    """The robot reward for `PIDTuningEnv(reward_fn=...)` or `qlearning_tuning`.
+
+    Args:
+        joint: Waist DOF.
+        seed: Seed of the push sequence.
+        sim: Simulator to reuse (perturbations off).
+
+    Returns:
+        A :class:`RobotReward`.
+    """
+    return RobotReward(joint, seed, sim)
+
+
+# ------------------------------------------------------------------------------ tune
+@contextlib.contextmanager
+def _bar(progress: bool, total: int, desc: str) -> Iterator[Any]:
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, file=sys.stderr, disable=not progress, leave=False)
+    try:
+        yield bar
+    finally:
+        bar.close()
+
+
+def _zn_ultimate(plant: WaistPlant, progress: bool) -> dict[str, Any]:
+    n_sweep, max_bisect = 12, 25
+    with _bar(progress, n_sweep + max_bisect + 1, f"zn-ultimate {plant.joint}") as bar:
+
+        def simulate_p(kp: float) -> tuple[np.ndarray, np.ndarray]:
+            bar.update(1)
+            bar.set_postfix(kp=f"{kp:.3g}")
+            return plant.simulate_p(kp)
+
+        res = find_ultimate_gain(
+            simulate_p, *ULTIMATE_KP_RANGE, n_sweep=n_sweep, max_bisect=max_bisect
+        )
+    out: dict[str, Any] = {"found": res.found, "reason": res.reason}
+    if res.found and res.gains is not None:
+        out.update(res.gains.to_dict())
+    out.update(
+        ku=res.ku,
+        tu=res.tu,
+        kp_range=list(ULTIMATE_KP_RANGE),
+        simulations=len(res.evaluations),
+        rule="kp = 0.6 Ku, ki = kp/(0.5 Tu), kd = kp*0.125 Tu (thesis Table 2)",
+        excitation=f"{PULSE_RAD} rad pulse on the {plant.joint} target for {PULSE_S} s",
+    )
+    return out
+
+
+def _zn_step(plant: WaistPlant, progress: bool) -> dict[str, Any]:
+    with _bar(progress, 1, f"zn-step {plant.joint}") as bar:
+        res = step_response_tuning(
+            lambda: plant.simulate_step(STEP_RAD), STEP_RAD, max_overshoot=STEP_MAX_OVERSHOOT
+        )
+        bar.update(1)
+    out: dict[str, Any] = {"found": res.found, "reason": res.reason}
+    if res.found and res.gains is not None:
+        out.update(res.gains.to_dict())
+        t, y = plant.simulate_step(STEP_RAD)
+        yn = (y - y[0]) / (res.K * STEP_RAD)
+        overshoot = max(0.0, float(np.max(yn)) - 1.0)
+        out["overshoot"] = overshoot
+        if overshoot > 0.1:
+            out["note"] = (
+                f"response overshoots {100 * overshoot:.0f} % (underdamped servo), so it is not "
+                "strictly S-shaped; the tangent rule is applied outside its assumptions"
+            )
+    out.update(
+        L=res.L,
+        T=res.T,
+        K=res.K,
+        u_step_rad=STEP_RAD,
+        rule="kp = 1.2 T/(K L), ki = kp/(2 L), kd = kp*0.5 L (standard ZN step rule; "
+        "divided by the plant gain K = d(chest angle)/d(waist target))",
+    )
+    return out
+
+
+def _qlearning(
+    plant: WaistPlant, episodes: int, seed: int, progress: bool, curve_path: Path | None
+) -> dict[str, Any]:
+    zn = _zn_ultimate(plant, progress)
+    if zn["found"]:
+        start = PIDGains(zn["kp"], zn["ki"], zn["kd"])
+        source = "zn-ultimate"
+    else:
+        start = PIDGains(*THESIS_START_CONTINUOUS)
+        source = f"thesis §7.1.2 start in continuous units (zn-ultimate failed: {zn['reason']})"
+    reward = RobotReward(plant.joint, REWARD_SEED, plant.sim)
+    with _bar(progress, episodes, f"qlearning {plant.joint}") as bar:
+
+        def on_episode(rec: Any) -> None:
+            bar.update(1)
+            bar.set_postfix(best=f"{rec.best_reward:.4f}")
+
+        res = qlearning_tuning(
+            reward,
+            start_gains=start,
+            steps=ROBOT_STEPS,
+            episodes=episodes,
+            epsilon=0.6,
+            alpha=0.1,
+            gamma=0.9,
+            seed=seed,
+            callback=on_episode,
+        )
+    best = res.best_gains
+    start_eval = reward.evaluate(start)
+    best_eval = reward.evaluate(best)
+    out: dict[str, Any] = {"found": True, "reason": "best state seen by reward"}
+    out.update(best.to_dict())
+    out.update(
+        episodes=res.episodes,
+        reward=res.best_reward,
+        start={**start.to_dict(), "source": source, "reward": start_eval["reward"]},
+        tilt_rms_deg=best_eval["rms_deg"],
+        tilt_max_deg=best_eval["max_deg"],
+        fell=best_eval["fell"],
+        greedy=res.greedy_gains.to_dict(),
+        q_table_size=res.q_table_size,
+        reward_evaluations=res.reward_evaluations,
+        steps=list(ROBOT_STEPS),
+        epsilon=0.6,
+        alpha=0.1,
+        gamma=0.9,
+        seed=seed,
+        reward_definition=(
+            f"-RMS chest {('roll', 'pitch', 'yaw')[plant.axis]} error [deg] over "
+            f"{REWARD_SECONDS} s standing with {REWARD_PUSHES} seeded {PUSH_S} s pushes "
+            f"(seed {REWARD_SEED}) of up to {PUSH_SPEC[plant.joint][2]} N on the "
+            f"{PUSH_SPEC[plant.joint][0]}; {FALL_ERROR_DEG} deg per step after a fall"
+        ),
+        curve=[[r.episode, r.ret, r.best_reward] for r in res.curve],
+        curve_csv=None,
+    )
+    if curve_path is not None:
+        out["curve_csv"] = str(res.save_curve_csv(curve_path))
+    return out
+
+
+def _write_json_atomic(path: Path, obj: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(obj, fh, indent=2)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def tune(
+    method: str,
+    joint: str = "waist_pitch",
+    episodes: int = 20,
+    seed: int = 0,
+    out: str | os.PathLike[str] | None = None,
+    progress: bool = True,
+    sim: Simulator | None = None,
+) -> dict[str, Any]:
+    """Tune one waist DOF's PID on the standing robot (``marta tune``).
+
+    Args:
+        method: ``"zn-ultimate"``, ``"zn-step"`` or ``"qlearning"``.
+        joint: ``"waist_pitch"``, ``"waist_roll"`` or ``"waist_yaw"``.
+        episodes: Q-learning episodes (10 actions each); ignored by the ZN methods.
+        seed: Q-learning's exploration seed; ignored by the (deterministic) ZN methods.
+        out: If given, the gains file to write (atomically), in the `load_gains_file` form
+            ``{"gains": {joint: [kp, ki, kd]}, "method": ..., "provenance": ...}``; the
+            Q-learning curve goes beside it as ``<stem>_curve.csv``.
+        progress: Show a tqdm bar on stderr.
+        sim: Simulator to reuse (perturbations off); a new one when None.
+
+    Returns:
+        ``{"method", "joint", "kp", "ki", "kd", "found", "reason", "units", ...}`` plus the
+        method's figures: ``ku``, ``tu`` (zn-ultimate); ``L``, ``T``, ``K`` (zn-step);
+        ``episodes``, ``reward``, ``start``, ``curve_csv`` (qlearning). Gains are continuous:
+        kp [rad/rad], ki [1/s], kd [s].
+
+    Raises:
+        MartaInputError: Unknown method or joint, episodes < 1, or the method produced no
+            gains (no oscillation in the kp range, response not S-shaped), with the reason.
+    """
+    if method not in METHODS:
+        raise MartaInputError(f"method {method!r} is unknown; allowed: {', '.join(METHODS)}")
+    _check_joint(joint)
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or not 1 <= episodes <= 100000:
+        raise MartaInputError(f"episodes = {episodes!r} must be an integer in [1, 100000]")
+    out_path = None if out is None else Path(out)
+    plant = WaistPlant(joint, sim)
+    if method == "zn-ultimate":
+        body = _zn_ultimate(plant, progress)
+    elif method == "zn-step":
+        body = _zn_step(plant, progress)
+    else:
+        curve = None if out_path is None else out_path.with_name(out_path.stem + "_curve.csv")
+        body = _qlearning(plant, episodes, seed, progress, curve)
+    if not body["found"]:
+        raise MartaInputError(f"{method} on {joint} found no gains: {body['reason']}")
+    result: dict[str, Any] = {
+        "method": method,
+        "joint": joint,
+        "kp": body.pop("kp"),
+        "ki": body.pop("ki"),
+        "kd": body.pop("kd"),
+        **body,
+        "units": dict(_UNITS),
+        "table7": list(TABLE7_GAINS[joint]),
+    }
+    if joint == "waist_pitch":
+        result["thesis_qlearning"] = list(THESIS_QLEARNING_PITCH)
+    if out_path is not None:
+        cmd = f"marta tune --method {method} --joint {joint}"
+        if method == "qlearning":
+            cmd += f" --episodes {episodes} --seed {seed}"
+        cmd += f" --out {out_path}"
+        provenance = {
+            "command": cmd,
+            "date": datetime.now(UTC).isoformat(timespec="seconds"),
+            "episodes": episodes if method == "qlearning" else None,
+            "seed": seed if method == "qlearning" else None,
+            "plant": "standing at home, no gait, perturbations off, other waist DOFs fixed",
+        }
+        doc = {
+            "gains": {joint: [result["kp"], result["ki"], result["kd"]]},
+            "method": method,
+            "joint": joint,
+            "units": dict(_UNITS),
+            "provenance": provenance,
+            "result": {k: v for k, v in result.items() if k != "curve"},
+        }
+        _write_json_atomic(out_path, doc)
+        result["out"] = str(out_path)
+    return result

@@ -1,0 +1,92 @@
+"""`marta report DIR` end to end: a tiny training, then the page, its figures and video."""
+
+import json
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from marta.cli import main
+
+
+class _Refs(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.refs = []
+
+    def handle_starttag(self, tag, attrs):
+        for k, v in attrs:
+            if k in ("src", "href") and v and not re.match(r"^(#|[a-z]+:)", v):
+                self.refs.append(v)
+
+
+def _gl_available() -> bool:
+    from marta.report.video import RenderUnavailable, ensure_gl
+
+    try:
+        ensure_gl()
+        return True
+    except RenderUnavailable:
+        return False
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("rep") / "run"
+    assert (
+        main(
+            [
+                "train",
+                "--experiment",
+                "EXP-05",
+                "--population",
+                "6",
+                "--generations",
+                "2",
+                "--trials",
+                "1",
+                "--seconds",
+                "2",
+                "--seed",
+                "3",
+                "--backend",
+                "serial",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    return out
+
+
+def test_report_after_tiny_run(run_dir, capsys):
+    video = _gl_available()
+    args = ["report", str(run_dir), "--json"] + ([] if video else ["--no-video"])
+    assert main(args) == 0
+    page = Path(json.loads(capsys.readouterr().out)["report"])
+    assert page == run_dir / "report.html"
+    p = _Refs()
+    p.feed(page.read_text())
+    for ref in p.refs:
+        assert (run_dir / ref).exists(), ref
+    figures = list((run_dir / "figures").glob("*.png"))
+    assert len(figures) >= 3
+    assert (run_dir / "best_trial.npz").is_file()
+    if video:
+        assert (run_dir / "best.mp4").stat().st_size > 1000
+        assert "best.mp4" in p.refs
+
+
+def test_report_of_non_run_dir(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == 2
+    assert "not a run directory" in capsys.readouterr().err
+
+
+def test_compare_prints_table(run_dir, tmp_path, capsys):
+    assert main(["compare", str(run_dir), str(run_dir), "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "EXP-05" in out and "|" in out
+    assert (tmp_path / "compare.png").is_file()
