@@ -44,6 +44,7 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 def survival(
     arm: str, genomes: np.ndarray, seconds: float, seed: int, workers: int, label: str
 ) -> dict:
+    """Fraction of `genomes` that stay up `seconds` in one seeded trial of `arm`."""
     spec = EvalSpec.make(get_experiment(arm), "FF5", trials=1, seconds=seconds, run_seed=seed)
     bar = tqdm(total=len(genomes), desc=f"{label} {arm}", file=sys.stderr, mininterval=1)
     with make_evaluator(spec, "process", workers, progress=bar.update) as ev:
@@ -63,6 +64,7 @@ def survival(
 
 
 def main() -> int:
+    """Run both parts of the test and write hypothesis.json/.md."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True)
     p.add_argument("--n", type=int, default=1000)

@@ -46,6 +46,7 @@ def curve(run: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def main() -> int:
+    """Summarise the runs and draw the GA-vs-CMA plot."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+")
     p.add_argument("--out", required=True)
