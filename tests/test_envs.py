@@ -73,3 +73,19 @@ def test_bad_arguments():
     env.reset()
     with pytest.raises(MartaInputError):
         env.step(7)
+
+
+def test_robot_reward_option():
+    from marta.tuning.robot import ROBOT_STEPS, THESIS_START_CONTINUOUS, RobotReward
+
+    env = PIDTuningEnv(reward="robot", max_steps=2)
+    assert isinstance(env.reward_fn, RobotReward) and env.reward_fn.joint == "waist_pitch"
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_allclose(obs, THESIS_START_CONTINUOUS, rtol=1e-6)
+    obs, reward, _, _, info = env.step(1)  # kp + 0.1
+    assert info["gains"]["kp"] == pytest.approx(THESIS_START_CONTINUOUS[0] + ROBOT_STEPS[0])
+    # Deterministic simulation: a fresh reward object scores the same gains identically.
+    assert reward == RobotReward("waist_pitch")(env.gains)
+    assert -5.0 < reward < 0.0  # the standing robot keeps its trunk within a few degrees
+    with pytest.raises(MartaInputError):
+        PIDTuningEnv(reward="bogus")

@@ -43,17 +43,24 @@ class PIDTuningEnv(gym.Env[np.ndarray, np.int64]):
 
     Without ``reward_fn`` the reward is :func:`marta.tuning.qlearning.synthetic_reward` (an
     analytic PID-balanced inverted pendulum), so ``gymnasium.make("MartaPIDTuning-v0")`` works
-    with no arguments; the robot's waist-pitch reward is selected by passing its callable as
-    ``reward_fn``.
+    with no arguments and :func:`gymnasium.utils.env_checker.check_env` stays fast. The robot
+    reward (:class:`marta.tuning.robot.RobotReward`: the standing robot under seeded pushes,
+    ~0.35 s of simulation per new state) is selected with ``reward="robot"`` (and ``joint``),
+    or by passing ``reward_fn=marta.tuning.robot.robot_reward(joint)``.
 
     Args:
-        reward_fn: ``reward_fn(PIDGains) -> float``; ``None`` selects the synthetic reward.
-        start_gains: Start gains (kp, ki, kd); thesis: (3.6, 0.021, 2.5).
+        reward_fn: ``reward_fn(PIDGains) -> float``; ``None`` selects the ``reward`` option.
+        start_gains: Start gains (kp, ki, kd). Default: the thesis's (3.6, 0.021, 2.5) for the
+            synthetic reward; for ``reward="robot"`` the same gains in the continuous units of
+            our PID, (3.6, 0.42 /s, 0.125 s) (`marta.control.waist.from_discrete`).
         max_steps: Actions per episode before truncation (>= 1).
-        steps: Grid step per gain (Kp, Ki, Kd).
+        steps: Grid step per gain (Kp, Ki, Kd). Default: the thesis's (0.1, 0.001, 0.1) for the
+            synthetic reward, (0.1, 0.02 /s, 0.005 s) (the same per 50 ms step) for the robot.
         max_offsets: Largest number of steps from the start per gain.
         cache_rewards: Memoise the reward per grid state.
         render_mode: Only ``None`` is supported (nothing to draw).
+        reward: ``"synthetic"`` (default) or ``"robot"``; only used when ``reward_fn`` is None.
+        joint: Waist DOF scored by ``reward="robot"``.
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
@@ -61,19 +68,33 @@ class PIDTuningEnv(gym.Env[np.ndarray, np.int64]):
     def __init__(
         self,
         reward_fn: RewardFn | None = None,
-        start_gains: Sequence[float] | PIDGains = (3.6, 0.021, 2.5),
+        start_gains: Sequence[float] | PIDGains | None = None,
         max_steps: int = 10,
-        steps: tuple[float, float, float] = THESIS_STEPS,
+        steps: tuple[float, float, float] | None = None,
         max_offsets: tuple[int, int, int] = (30, 30, 30),
         cache_rewards: bool = True,
         render_mode: str | None = None,
+        reward: str = "synthetic",
+        joint: str = "waist_pitch",
     ) -> None:
         if max_steps < 1:
             raise MartaInputError(f"max_steps must be >= 1, got {max_steps!r}")
         if render_mode is not None:
             raise MartaInputError(f"render_mode must be None, got {render_mode!r}")
+        if reward not in ("synthetic", "robot"):
+            raise MartaInputError(f"reward must be 'synthetic' or 'robot', got {reward!r}")
+        default_start, default_steps = (3.6, 0.021, 2.5), THESIS_STEPS
+        if reward == "robot":
+            # Imported here so the default environment never loads the simulator.
+            from marta.tuning.robot import ROBOT_STEPS, THESIS_START_CONTINUOUS, robot_reward
+
+            default_start, default_steps = THESIS_START_CONTINUOUS, ROBOT_STEPS
+            if reward_fn is None:
+                reward_fn = robot_reward(joint)
+        if start_gains is None:
+            start_gains = default_start
         start = start_gains if isinstance(start_gains, PIDGains) else PIDGains(*start_gains)
-        self.grid = GainGrid(start, steps, max_offsets)
+        self.grid = GainGrid(start, default_steps if steps is None else steps, max_offsets)
         self.reward_fn: RewardFn = synthetic_reward if reward_fn is None else reward_fn
         self._score = RewardCache(self.reward_fn, self.grid, cache_rewards)
         self.max_steps = int(max_steps)

@@ -2,6 +2,8 @@
 
 Everything here is plant-agnostic: procedures take callables that simulate a closed loop or
 score a gain triple, so the robot plugs in without this package importing the simulator.
+The robot plants, the robot reward and ``marta tune`` live in :mod:`marta.tuning.robot`,
+which is imported on its own (``from marta.tuning.robot import tune``) for that reason.
 """
 
 from marta.tuning.qlearning import (

@@ -28,7 +28,12 @@ Plants and rules:
   ``overshoot`` with a note; the rule is then applied outside its assumptions.
 * **Q-learning** (§7.1.2): :func:`marta.tuning.qlearning.qlearning_tuning` with the thesis's
   7 actions, ε = 0.6, α = 0.1, γ = 0.9, starting at this joint's Ziegler–Nichols
-  (ultimate-gain) gains, on the grid :data:`ROBOT_STEPS` and with :class:`RobotReward`.
+  (ultimate-gain) gains, on the grid :data:`ROBOT_STEPS` and with :class:`RobotReward`;
+  :data:`STEPS_PER_EPISODE` actions per episode; the answer is the best state seen. Two
+  honest caveats: the thesis-equivalent Ki step (0.02 /s) is tiny beside the ZN Ki
+  (~60-120 /s), so Ki practically stays at its ZN value; and since every reward is negative
+  and Q starts at 0, the greedy choice mostly means "an action not yet tried here", so over
+  tens of episodes the search is exploration-dominated (a local search around the start).
 
 Units: our PID (:class:`marta.control.pid.PID`) is continuous, kp [rad/rad], ki [1/s],
 kd [s]; the thesis's gains are per 50 ms V-REP step (see `marta.control.waist`).
@@ -43,10 +48,10 @@ import os
 import sys
 import tempfile
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -62,11 +67,10 @@ from marta.control.waist import (
 from marta.errors import MartaInputError
 from marta.sim import PerturbationConfig, SimConfig, Simulator
 from marta.tuning.qlearning import THESIS_START_GAINS, THESIS_STEPS, qlearning_tuning
-from marta.tuning.ziegler_nichols import (
-    PIDGains,
-    find_ultimate_gain,
-    step_response_tuning,
-)
+from marta.tuning.ziegler_nichols import PIDGains, find_ultimate_gain, fit_step_response
+
+if TYPE_CHECKING:
+    from marta.experiments import Experiment
 
 __all__ = [
     "JOINT_AXIS",
@@ -109,24 +113,35 @@ STEP_MAX_OVERSHOOT = 0.4
 # ---- Q-learning ----------------------------------------------------------------------------
 #: Grid steps (kp, ki [1/s], kd [s]): the thesis's (0.1, 0.001, 0.1) per-step steps at its
 #: 50 ms control step, i.e. `from_discrete(THESIS_STEPS)` = (0.1, 0.02, 0.005).
-ROBOT_STEPS: tuple[float, float, float] = from_discrete(THESIS_STEPS)
+ROBOT_STEPS: tuple[float, float, float] = tuple(round(s, 12) for s in from_discrete(THESIS_STEPS))
 #: The thesis's start gains in continuous units, used if the ZN start cannot be measured.
-THESIS_START_CONTINUOUS: tuple[float, float, float] = from_discrete(THESIS_START_GAINS.as_tuple())
+THESIS_START_CONTINUOUS: tuple[float, float, float] = tuple(
+    round(g, 12) for g in from_discrete(THESIS_START_GAINS.as_tuple())
+)
+#: Actions per Q-learning episode. The thesis does not give it. 20 (the generic default is
+#: 10) lets one episode reach kp ± 2 or kd ± 0.1 s from the start; with 10, a tuning run
+#: tried under an 8 N push reward never reached the nearest gains that stood (~12 steps).
+STEPS_PER_EPISODE = 20
 #: Seed of the reward's push sequence. Part of the reward's definition (not the learner's
 #: seed), so runs with different learner seeds optimise the same objective.
 REWARD_SEED = 0
-#: Reward episode length [s].
-REWARD_SECONDS = 5.0
+#: Reward episode length [s]: the last push at ~8.1 s has ~0.9 s to settle.
+REWARD_SECONDS = 9.0
 #: Number of pushes per reward episode, one a second from t = 1 s (plus a seeded jitter).
-REWARD_PUSHES = 4
+#: Eight random-sign pushes contain both easy (alternating) and hard (two the same way in a
+#: row) patterns, so the reward does not hinge on one lucky or unlucky pair.
+REWARD_PUSHES = 8
 #: Push length [s] (the ``marta stand --push-n`` pulse).
 PUSH_S = 0.1
-#: Per joint: pushed body, unit direction (world frame) and largest force [N]. The forces
-#: are the largest the standing robot survives with reasonable gains (pitch 10 N and yaw
-#: 12 N tip it over whatever the waist does), so the reward ranks gains instead of falls.
+#: Per joint: pushed body, unit direction (world frame) and largest force [N]. Each force is
+#: about 60-70 % of the 0.1 s push that tips the standing robot over whatever its waist does
+#: (fore-aft 10 N, sideways 30 N, 12 N fore-aft on the forearm), so the reward
+#: ranks how well the gains hold the trunk rather than whole-body balance, which the waist
+#: cannot own: nearer the tipping force the outcome jumps between "fell" and "stood" with
+#: 0.1 changes of kp (checked on a grid around the Ziegler-Nichols gains at 7 N and 8 N).
 PUSH_SPEC: dict[str, tuple[str, tuple[float, float, float], float]] = {
-    "waist_pitch": ("chest", (1.0, 0.0, 0.0), 8.0),  # fore-aft on the chest
-    "waist_roll": ("chest", (0.0, 1.0, 0.0), 12.0),  # sideways on the chest
+    "waist_pitch": ("chest", (1.0, 0.0, 0.0), 6.0),  # fore-aft on the chest
+    "waist_roll": ("chest", (0.0, 1.0, 0.0), 18.0),  # sideways on the chest
     # A fore-aft push on one forearm, 0.15 m beside the waist axis, twists the trunk.
     "waist_yaw": ("left_forearm", (1.0, 0.0, 0.0), 8.0),
 }
@@ -152,7 +167,7 @@ def _tuning_sim(sim: Simulator | None) -> Simulator:
     return sim
 
 
-def tuning_experiment(joint: str, gains: tuple[float, float, float] | None = None):
+def tuning_experiment(joint: str, gains: tuple[float, float, float] | None = None) -> Experiment:
     """The experiment every robot plant runs: EXP-05 with only ``joint`` under PID.
 
     Args:
@@ -162,8 +177,6 @@ def tuning_experiment(joint: str, gains: tuple[float, float, float] | None = Non
     Returns:
         An `marta.experiments.Experiment` with perturbations off (for `run_trial`).
     """
-    from dataclasses import replace
-
     from marta.experiments import EXPERIMENTS
 
     _check_joint(joint)
@@ -445,6 +458,10 @@ def _zn_ultimate(plant: WaistPlant, progress: bool) -> dict[str, Any]:
         tu=res.tu,
         kp_range=list(ULTIMATE_KP_RANGE),
         simulations=len(res.evaluations),
+        # [kp, class, per-period amplitude ratio] of every P-only run (null: not measurable).
+        evaluations=[
+            [e.kp, e.cls, e.ratio if math.isfinite(e.ratio) else None] for e in res.evaluations
+        ],
         rule="kp = 0.6 Ku, ki = kp/(0.5 Tu), kd = kp*0.125 Tu (thesis Table 2)",
         excitation=f"{PULSE_RAD} rad pulse on the {plant.joint} target for {PULSE_S} s",
     )
@@ -453,16 +470,13 @@ def _zn_ultimate(plant: WaistPlant, progress: bool) -> dict[str, Any]:
 
 def _zn_step(plant: WaistPlant, progress: bool) -> dict[str, Any]:
     with _bar(progress, 1, f"zn-step {plant.joint}") as bar:
-        res = step_response_tuning(
-            lambda: plant.simulate_step(STEP_RAD), STEP_RAD, max_overshoot=STEP_MAX_OVERSHOOT
-        )
+        t, y = plant.simulate_step(STEP_RAD)
+        res = fit_step_response(t, y, STEP_RAD, max_overshoot=STEP_MAX_OVERSHOOT)
         bar.update(1)
     out: dict[str, Any] = {"found": res.found, "reason": res.reason}
     if res.found and res.gains is not None:
         out.update(res.gains.to_dict())
-        t, y = plant.simulate_step(STEP_RAD)
-        yn = (y - y[0]) / (res.K * STEP_RAD)
-        overshoot = max(0.0, float(np.max(yn)) - 1.0)
+        overshoot = max(0.0, float(np.max((y - y[0]) / (res.K * STEP_RAD))) - 1.0)
         out["overshoot"] = overshoot
         if overshoot > 0.1:
             out["note"] = (
@@ -502,6 +516,7 @@ def _qlearning(
             start_gains=start,
             steps=ROBOT_STEPS,
             episodes=episodes,
+            steps_per_episode=STEPS_PER_EPISODE,
             epsilon=0.6,
             alpha=0.1,
             gamma=0.9,
@@ -524,6 +539,7 @@ def _qlearning(
         q_table_size=res.q_table_size,
         reward_evaluations=res.reward_evaluations,
         steps=list(ROBOT_STEPS),
+        steps_per_episode=STEPS_PER_EPISODE,
         epsilon=0.6,
         alpha=0.1,
         gamma=0.9,
@@ -538,8 +554,17 @@ def _qlearning(
         curve_csv=None,
     )
     if curve_path is not None:
-        out["curve_csv"] = str(res.save_curve_csv(curve_path))
+        written = res.save_curve_csv(curve_path)
+        _umask_mode(written)
+        out["curve_csv"] = str(written)
     return out
+
+
+def _umask_mode(path: str | os.PathLike[str]) -> None:
+    # mkstemp creates files 0600; give them the mode a plain open() would (0666 & ~umask).
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(path, 0o666 & ~mask)
 
 
 def _write_json_atomic(path: Path, obj: dict[str, Any]) -> None:
@@ -549,6 +574,7 @@ def _write_json_atomic(path: Path, obj: dict[str, Any]) -> None:
         with os.fdopen(fd, "w") as fh:
             json.dump(obj, fh, indent=2)
             fh.write("\n")
+        _umask_mode(tmp)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -611,10 +637,11 @@ def tune(
         "kd": body.pop("kd"),
         **body,
         "units": dict(_UNITS),
-        "table7": list(TABLE7_GAINS[joint]),
+        # The thesis's figures in the same continuous units, for comparison.
+        "table7": [round(g, 12) for g in TABLE7_GAINS[joint]],
     }
     if joint == "waist_pitch":
-        result["thesis_qlearning"] = list(THESIS_QLEARNING_PITCH)
+        result["thesis_qlearning"] = [round(g, 12) for g in THESIS_QLEARNING_PITCH]
     if out_path is not None:
         cmd = f"marta tune --method {method} --joint {joint}"
         if method == "qlearning":
