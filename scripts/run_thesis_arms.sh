@@ -14,7 +14,7 @@ run() {  # name experiment seed [extra args]
   local out=results/thesis/$name
   if [ -f "$out/status.json" ] && grep -q complete "$out/status.json"; then return; fi
   if [ -f "$out/checkpoint.json" ]; then
-    $M resume "$out" --quiet --workers "$W" > "$out.json" 2> "$out.log"
+    $M resume "$out" --generations "$G" --quiet --workers "$W" > "$out.json" 2> "$out.log"
   else
     $M train --experiment "$exp" --population 100 --generations "$G" --trials 3 \
       --seconds 35 --seed "$seed" --workers "$W" --quiet --out "$out" "$@" > "$out.json" 2> "$out.log"

@@ -337,8 +337,24 @@ def cmd_train(args: argparse.Namespace) -> int:
         ray_address=args.ray_address,
         gains_file=str(args.gains) if args.gains else None,
     )
+    if args.init_genome:
+        cfg.optimizer_options.update(_init_options(args))
+    elif args.sigma0 is not None:
+        cfg.optimizer_options["sigma0"] = args.sigma0
     run = Run.create(args.out, cfg, force=args.force)
     return _train(run, args)
+
+
+def _init_options(args: argparse.Namespace) -> dict:
+    """Optimizer options that start the search from a given genome."""
+    from marta.control.tfs import load_genome
+
+    g = [float(x) for x in load_genome(args.init_genome)]
+    if args.optimizer == "cma":
+        return {"x0": g, "sigma0": args.sigma0 if args.sigma0 is not None else 0.05}
+    if args.sigma0 is not None:
+        raise MartaInputError("--sigma0 applies to --optimizer cma only")
+    return {"initial_population": [g]}
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
@@ -570,6 +586,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=100)
     s.add_argument("--gains", help="waist gains JSON")
     s.add_argument("--preset", choices=tuple(PRESETS), help="quick: a demo-sized run")
+    s.add_argument("--init-genome", help="start from this genome (CMA-ES: mean; GA: one member)")
+    s.add_argument(
+        "--sigma0",
+        type=_positive(float, "--sigma0", 1e-4, 1.0),
+        default=None,
+        help="CMA-ES initial step in bound-normalised units (default 0.3; 0.05 with --init-genome)",
+    )
     s.add_argument("--out", required=True)
     s.add_argument("--force", action="store_true", help="overwrite an existing --out")
     train_exec(s)

@@ -112,9 +112,12 @@ def _arm(
     modes: dict[str, str],
     ankle: str = "ANK-01",
     thesis: str = "",
+    ramp_cycles: int = 4,
     **kw,
 ) -> Experiment:
-    ctrl = ControllerConfig(waist=WaistConfig.make(modes), ankle=AnkleConfig(strategy=ankle))
+    ctrl = ControllerConfig(
+        waist=WaistConfig.make(modes), ankle=AnkleConfig(strategy=ankle), ramp_cycles=ramp_cycles
+    )
     return Experiment(name=name, description=description, controller=ctrl, thesis=thesis, **kw)
 
 
@@ -221,11 +224,14 @@ EXPERIMENTS: dict[str, Experiment] = {
         _final(),
         _arm(
             "ROBUST",
-            "ours: EXP-05 trained with FF5 under servo/friction/IMU randomisation",
+            "ours: EXP-05, 8-cycle damping ramp, FF5 under servo/friction/joint/IMU randomisation",
             _ALL_PID,
             fitness="FF5",
             perturbation=ROBUST_PERTURBATION,
             thesis="beyond the thesis",
+            # The one gait extension it needs: at T ~ 0.55 s the thesis's 4-cycle ramp ends
+            # after 2.2 s and 2/10 randomised trials fell right there; 8 cycles: 10/10.
+            ramp_cycles=8,
         ),
     )
 }

@@ -70,7 +70,8 @@ class CMAES(Optimizer):
         generations: Generations (ask/tell rounds) before :meth:`stop` says so.
         sigma0: Initial step size in normalised coordinates, in (0, 1] (0.3: about a
             third of every gene's range).
-        x0: ``"random"`` (uniform in the bounds, from the seed) or ``"center"``.
+        x0: ``"random"`` (uniform in the bounds, from the seed), ``"center"``, or a start
+            genome in gene units (e.g. a known gait to refine, with a small ``sigma0``).
         early_stop: Also stop on cma's own termination criteria (tolfun, tolx, ...).
 
     Raises:
@@ -88,14 +89,22 @@ class CMAES(Optimizer):
         population: int | None = None,
         generations: int = 80,
         sigma0: float = 0.3,
-        x0: str = "random",
+        x0: str | Sequence[float] = "random",
         early_stop: bool = False,
     ) -> None:
         super().__init__(lower, upper, seed)
         self._popsize = None if population is None else check_int("population", population, 2)
         self._generations = check_int("generations", generations, 1)
         self._sigma0 = check_float("sigma0", sigma0, 0.0, 1.0, low_open=True)
-        self._x0_mode = check_choice("x0", x0, X0_MODES)
+        if isinstance(x0, str):
+            self._x0_mode: str | list[float] = check_choice("x0", x0, X0_MODES)
+        else:
+            g = np.asarray(x0, dtype=np.float64)
+            if g.shape != (self.dim,) or not np.all(np.isfinite(g)):
+                raise MartaInputError(f"x0 must be {self.dim} finite genes; got {x0!r}")
+            if np.any(g < self.lower) or np.any(g > self.upper):
+                raise MartaInputError("x0 has genes outside their bounds")
+            self._x0_mode = [float(v) for v in g]
         if not isinstance(early_stop, bool):
             raise MartaInputError(f"early_stop must be true or false; got {early_stop!r}")
         self._early_stop = early_stop
@@ -108,8 +117,10 @@ class CMAES(Optimizer):
         self._rng = np.random.default_rng(self._seed)
         if self._x0_mode == "random":
             x0 = self._rng.random(self.dim)
-        else:
+        elif self._x0_mode == "center":
             x0 = np.full(self.dim, 0.5)
+        else:
+            x0 = (np.asarray(self._x0_mode) - self.lower) / (self.upper - self.lower)
         opts: dict[str, Any] = {
             "bounds": [0.0, 1.0],
             "seed": math.nan,
