@@ -6,7 +6,7 @@ full trial in all its trials (from evaluations.csv), and best fitness against ev
 fitness against evaluations, GA vs CMA-ES.
 
 Usage:
-    python scripts/optimization_cost.py results/cost/ga_s1 results/cost/ga_s2 ... \
+    python scripts/optimization_cost.py results/cost/ga_s*/ results/cost/cma_s*/ \
         --out results/cost
 """
 

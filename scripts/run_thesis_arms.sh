@@ -12,7 +12,9 @@ mkdir -p results/thesis
 run() {  # name experiment seed [extra args]
   local name=$1 exp=$2 seed=$3; shift 3
   local out=results/thesis/$name
-  if [ -f "$out/status.json" ] && grep -q complete "$out/status.json"; then return; fi
+  # done when complete with G generations after the initial population (G + 1 history rows)
+  if [ -f "$out/status.json" ] && grep -q complete "$out/status.json" \
+     && [ "$(($(wc -l < "$out/history.csv") - 2))" -ge "$G" ]; then return; fi
   if [ -f "$out/checkpoint.json" ]; then
     $M resume "$out" --generations "$G" --quiet --workers "$W" > "$out.json" 2> "$out.log"
   else
@@ -35,3 +37,4 @@ run FF2_s100 EXP-05 100 --fitness FF2
 run FF3_s100 EXP-05 100 --fitness FF3
 run ANK-02_s100 ANK-02 100 --fitness FF4
 run ANK-03_s100 ANK-03 100 --fitness FF4
+run FINAL_s100 FINAL 100 --fitness FF4

@@ -14,20 +14,24 @@ def sim() -> Simulator:
     return Simulator(SimConfig())
 
 
+#: A stepping genome inside Table 6 bounds (falls within seconds; fine for short tests).
+GENOME = {
+    "T": 0.8,
+    "D_plus": 0.1,
+    "A_plvP": -0.15,
+    "O_plvP": 0.12,
+    "A_plvR": 0.06,
+    "t2_plvR": 0.0,
+    "C_knP": -0.3,
+    "O_knP": -0.25,
+    "t2_knP": 0.0,
+}
+
+
 @pytest.fixture()
 def genome_file(tmp_path):
-    """A walking-ish genome inside Table 6 bounds, as a JSON file."""
-    g = {
-        "T": 0.8,
-        "D_plus": 0.1,
-        "A_plvP": -0.15,
-        "O_plvP": 0.12,
-        "A_plvR": 0.06,
-        "t2_plvR": 0.0,
-        "C_knP": -0.3,
-        "O_knP": -0.25,
-        "t2_knP": 0.0,
-    }
+    """`GENOME` as a JSON file."""
+    g = dict(GENOME)
     p = tmp_path / "g.json"
     p.write_text(json.dumps(g))
     return p

@@ -3,6 +3,7 @@ import json
 import numpy as np
 import pytest
 
+from conftest import GENOME
 from marta.control.tfs import genome_from_dict
 from marta.errors import MartaInputError
 from marta.experiments import (
@@ -13,19 +14,7 @@ from marta.experiments import (
 )
 from marta.rollout import run_trial
 
-G = genome_from_dict(
-    {
-        "T": 0.8,
-        "D_plus": 0.1,
-        "A_plvP": -0.15,
-        "O_plvP": 0.12,
-        "A_plvR": 0.06,
-        "t2_plvR": 0.0,
-        "C_knP": -0.3,
-        "O_knP": -0.25,
-        "t2_knP": 0.0,
-    }
-)
+G = genome_from_dict(GENOME)
 
 
 def test_thesis_arms_registered():

@@ -1,24 +1,13 @@
 import numpy as np
 import pytest
 
+from conftest import GENOME
 from marta.control.tfs import genome_from_dict
 from marta.experiments import get_experiment
 from marta.fitness import FITNESS, EpisodeSummary
 from marta.rollout import run_trial, save_log, trial_seed
 
-G = genome_from_dict(
-    {
-        "T": 0.8,
-        "D_plus": 0.1,
-        "A_plvP": -0.15,
-        "O_plvP": 0.12,
-        "A_plvR": 0.06,
-        "t2_plvR": 0.0,
-        "C_knP": -0.3,
-        "O_knP": -0.25,
-        "t2_knP": 0.0,
-    }
-)
+G = genome_from_dict(GENOME)
 
 
 def test_trial_seed_is_pure_and_distinct():

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import math
+import io
 import os
 import zipfile
 from collections.abc import Mapping, Sequence
@@ -106,7 +107,17 @@ def _save(fig: Figure, out_path: str | os.PathLike[str]) -> Path:
     partial = path.with_name(f".{path.name}.partial")
     # A fixed dpi and no bbox_inches="tight" keep the PNG at figsize * dpi pixels, which the
     # HTML report relies on for a stable layout.
-    fig.savefig(partial, dpi=_DPI, format="png")
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=_DPI, format="png")
+    # Line plots need few colours: a 256-colour palette PNG is ~3x smaller and looks the
+    # same, which keeps committed run reports small.
+    from PIL import Image
+
+    buf.seek(0)
+    with Image.open(buf) as im:
+        im.convert("RGB").quantize(colors=256, dither=Image.Dither.NONE).save(
+            partial, format="png", optimize=True
+        )
     os.replace(partial, path)
     return path
 
