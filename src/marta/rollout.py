@@ -6,6 +6,7 @@ the worker, so every backend and worker count reproduces the same trials bit for
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -14,7 +15,7 @@ from marta import robot
 from marta.control.decoupled import ControllerConfig, DecoupledController
 from marta.experiments import Experiment
 from marta.fitness import FITNESS, THESIS_FITNESS, EpisodeSummary
-from marta.sim import Simulator
+from marta.sim import RobotState, Simulator
 
 _WAIST = np.array(robot.joint_indices(robot.WAIST_JOINTS), dtype=np.intp)
 _CHEST = robot.IMU_INDEX["chest"]
@@ -105,21 +106,20 @@ def run_trial(
     n = round(seconds / sim.config.ctrl_dt)
     push_step = -1 if push is None else round(push[0] / sim.config.ctrl_dt)
     rec = _Recorder(sim, n) if log else None
-    step = sim.step
     act = ctrl.act
     k = 0
-    while k < n:
-        if k == push_step:
-            sim.push(push[1], push[2])
-        targets = act(state)
-        if rec is not None:
-            rec.before(k, targets)
-        state = step(targets)
-        k += 1
-        if rec is not None:
-            rec.after(k - 1)
-        if sim.fallen:
-            break
+    if rec is None and push is None:
+        # The training loop: nothing but control and physics per step, and only the part of
+        # the state the controller reads refreshed (all of it again when the loop ends).
+        step = sim.step
+        with sim.reading_only(ctrl.reads):
+            while k < n:
+                state = step(act(state))
+                k += 1
+                if sim.fallen:
+                    break
+    else:
+        k = _run_logged(sim, act, state, n, push, push_step, rec)
     fell = sim.fallen
     time_s = min(k * sim.config.ctrl_dt, seconds) if fell else seconds
     d = sim.reference_xy() - sim.ref_start
@@ -139,6 +139,33 @@ def run_trial(
         sim_seconds=sim.time,
         log=None if rec is None else rec.arrays(k),
     )
+
+
+def _run_logged(
+    sim: Simulator,
+    act: Callable[[RobotState], np.ndarray],
+    state: RobotState,
+    n: int,
+    push: tuple[float, tuple[float, float, float], float] | None,
+    push_step: int,
+    rec: _Recorder | None,
+) -> int:
+    """The control loop with a push and/or a recorder; returns the control steps taken."""
+    step = sim.step
+    k = 0
+    while k < n:
+        if k == push_step:
+            sim.push(push[1], push[2])
+        targets = act(state)
+        if rec is not None:
+            rec.before(k, targets)
+        state = step(targets)
+        k += 1
+        if rec is not None:
+            rec.after(k - 1)
+        if sim.fallen:
+            break
+    return k
 
 
 class _Recorder:

@@ -2,13 +2,18 @@
 
 The Simulator is the only place that touches `mujoco.MjData`. Controllers receive a
 `RobotState` (read-only sensor arrays) and return the 25 joint targets. One `step` advances one
-control period `ctrl_dt` with a single ``mj_step(..., nstep)`` call, so there is no per-physics-
-step Python loop; the per-control-step Python work is a handful of in-place numpy calls.
+control period `ctrl_dt` with ``mj_step(..., nstep - 1)`` (sensors off: nobody reads them
+there) plus one last ``mj_step`` that evaluates them, so there is no per-physics-step Python
+loop; the per-control-step Python work is a handful of in-place numpy calls (see
+benchmarks/profile_hot_path.py for where its ~10-20 µs go).
 """
 
 from __future__ import annotations
 
 import math
+import struct
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -24,6 +29,13 @@ ROBOT_XML = MODEL_DIR / "marta.xml"
 
 #: Encoder resolution of the Dynamixel servos: 4096 steps per revolution [rad].
 ENCODER_RESOLUTION_RAD = 2.0 * math.pi / 4096.0
+# Folded once: the per-step quantisation multiplies by exactly this double, as it always did.
+_ENCODER_STEPS_PER_RAD = 1.0 / ENCODER_RESOLUTION_RAD
+_TARGET_SHAPE = (robot.DOF,)
+_SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+_AUTORESET_OFF = int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+#: Control steps of IMU noise drawn at once when the trial's generator is private (int seed).
+_NOISE_BLOCK_STEPS = 64
 
 # MuJoCo warnings that mean the physics can no longer be trusted.
 _FATAL_WARNINGS = (
@@ -182,6 +194,25 @@ class SimConfig:
         return round(self.ctrl_dt / self.sim_dt)
 
 
+@dataclass(frozen=True)
+class StateReads:
+    """Which derived parts of `RobotState` a controller reads.
+
+    The raw sensor views (qd, imu_quat, imu_gyro, imu_acc) and t are always current; these
+    are the parts that cost work per step. Inside `Simulator.reading_only` the others are left
+    stale until it exits, so a training loop does not pay for what its controller ignores.
+
+    Attributes:
+        imu_rows: How many leading rows of imu_rpy (`robot.IMUS` order, chest first) are read.
+        joints: Whether q (the quantised encoder angles) is read.
+        foot_force: Whether foot_force is read.
+    """
+
+    imu_rows: int = len(robot.IMUS)
+    joints: bool = True
+    foot_force: bool = True
+
+
 def load_model(path: Path | str = SCENE_XML, sim_dt: float = robot.SIM_DT_S) -> mujoco.MjModel:
     """Load the scene and set its physics step.
 
@@ -260,9 +291,38 @@ class Simulator:
         self._q = np.zeros(robot.DOF)
         self._rpy = np.zeros((len(robot.IMUS), 3))
         self._force = np.zeros((2, robot.FOOT_FORCE_SENSORS_PER_FOOT))
-        self._noise = np.zeros((len(robot.IMUS), 3))
-        self._tmp = np.zeros((6, len(robot.IMUS)))
         self._ctrl = np.zeros(robot.DOF)
+        self._euler = _ImuEuler(self._quat, self._rpy)
+        # The per-step constants as arrays: a ufunc converts a Python float operand anew on
+        # every call (~0.15 µs); the values, so the results, are the same doubles.
+        self._enc_inv = np.full(robot.DOF, _ENCODER_STEPS_PER_RAD)
+        self._enc_res = np.full(robot.DOF, ENCODER_RESOLUTION_RAD)
+        self._fsr_max = np.full(self._force.shape, robot.FOOT_FORCE_RANGE_N)
+        # IMU noise, pre-scaled, for the next few control steps (see `_draw_noise`).
+        self._noise_block = np.zeros((_NOISE_BLOCK_STEPS, len(robot.IMUS), 3))
+        self._noise_rows: list[np.ndarray] = list(self._noise_block)
+        # What `_read_sensors` refreshes (see `reading_only`); everything by default.
+        self._read_q = self._read_force = True
+        self._euler_read = self._euler
+        self._rpy_read = self._rpy
+        self._noise_read = self._noise_rows
+        self._noise_next = 0
+        self._noise_avail = 0
+        self._noise_steps = 1
+        # Views into MjData looked up once: `d.xmat` etc. build a new array object per access.
+        self._ctrl_in = self.data.ctrl
+        self._opt = m.opt
+        # Physics steps per period run without sensor evaluation (see `_physics`); not with
+        # plugins, whose state could depend on being evaluated every step.
+        self._quiet_substeps = self._substeps - 1 if m.nplugin == 0 else 0
+        self._qacc = self.data.qacc
+        self._zeros_nv = np.zeros(self.model.nv)
+        self._xmat = self.data.xmat
+        self._xpos = self.data.xpos
+        # All warning counters as one array view; they only grow, so one list comparison per
+        # step tells whether the (slower) per-warning check has anything to look at.
+        self._warn_numbers = self.data.warning.number
+        self._warn_all0: list[int] = self._warn_numbers.tolist()
         self.state = RobotState(
             t=_ro(self._t),
             q=_ro(self._q),
@@ -298,6 +358,10 @@ class Simulator:
         m, d = self.model, self.data
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self._rng = rng
+        # Our own generator may draw the noise of many steps at once (same numbers, same
+        # order); a caller's generator must not be advanced beyond what the trial used.
+        self._noise_steps = 1 if rng is seed else _NOISE_BLOCK_STEPS
+        self._noise_next = self._noise_avail = 0
         pc = self.config.perturbation
         # Fixed draw order keeps trials reproducible whatever is zero.
         friction = float(rng.uniform(*pc.friction_range))
@@ -325,6 +389,8 @@ class Simulator:
         self._push_steps_left = 0
         d.xfrc_applied[:] = 0.0
         self._warn0 = [d.warning[w].number for w in _FATAL_WARNINGS]
+        self._warn_all0 = self._warn_numbers.tolist()
+        self._fall_height = robot.FALL_HEIGHT_FRACTION * self.standing_pelvis_height
         mujoco.mj_forward(m, d)
         self.ref_start = self.reference_xy()
         self._read_sensors()
@@ -345,27 +411,55 @@ class Simulator:
         Raises:
             MartaInputError: for targets of the wrong shape or containing NaN/Inf.
         """
-        if getattr(targets, "shape", None) != (robot.DOF,):
+        if getattr(targets, "shape", None) != _TARGET_SHAPE:
             raise MartaInputError(
                 f"targets must have shape ({robot.DOF},), got {np.shape(targets)}"
             )
-        if not math.isfinite(targets.sum()):
+        # np.add.reduce is what ndarray.sum runs, minus its Python-level wrapper (~1-2 µs
+        # when the interpreter comes back cold from mj_step).
+        if not math.isfinite(np.add.reduce(targets)):
             raise MartaInputError("targets contain NaN or Inf")
         d = self.data
-        d.ctrl[:] = targets
-        mujoco.mj_step(self.model, d, nstep=self._substeps)
+        self._ctrl_in[:] = targets
+        self._physics()
         if self._push_steps_left:
             self._push_steps_left -= 1
             if not self._push_steps_left:
                 d.xfrc_applied[:] = 0.0
-        self._check_divergence()
+        if self._warn_numbers.tolist() != self._warn_all0:
+            self._check_divergence()  # some counter moved: find out which, as before
+        elif self._opt.disableflags & _AUTORESET_OFF and not math.isfinite(
+            self._qacc.dot(self._zeros_nv)
+        ):
+            # Only reachable without MuJoCo's auto-reset: with it, a bad qacc raises the
+            # BADQACC counter checked above and the data is reset, so qacc is finite here.
+            # (x·0 is NaN exactly when some x is NaN or ±inf, and never overflows.)
+            self.diverged = f"non-finite accelerations at t = {d.time:.3f} s"
         self._read_sensors()
-        xm = d.xmat[self._chest]
         self.fallen = self.diverged is not None or (
-            xm[8] < self._cos_fall
-            or d.xpos[self._pelvis, 2] < robot.FALL_HEIGHT_FRACTION * self.standing_pelvis_height
+            self._xmat[self._chest, 8] < self._cos_fall
+            or self._xpos[self._pelvis, 2] < self._fall_height
         )
         return self.state
+
+    def _physics(self) -> None:
+        """Advance the physics by one control period (the targets are already in ctrl).
+
+        Sensors are read only after the period's last physics step, so their evaluation (the
+        accelerometers' extra RNE pass included) is switched off for the others: ~6 % of the
+        physics. Sensor values never feed back into the dynamics, so qpos, qvel and the final
+        sensordata are bit-identical to one ``mj_step(nstep=substeps)``.
+        """
+        m, d = self.model, self.data
+        if self._quiet_substeps:
+            opt = self._opt
+            flags = opt.disableflags
+            opt.disableflags = flags | _SENSOR_OFF
+            try:
+                mujoco.mj_step(m, d, self._quiet_substeps)
+            finally:
+                opt.disableflags = flags
+        mujoco.mj_step(m, d)
 
     def _check_divergence(self) -> None:
         w = self.data.warning
@@ -377,20 +471,87 @@ class Simulator:
             self.diverged = f"non-finite accelerations at t = {self.data.time:.3f} s"
 
     def _read_sensors(self) -> None:
-        d = self.data
-        self._t[...] = d.time
-        if self.config.quantize_encoders:
-            np.multiply(self._enc, 1.0 / ENCODER_RESOLUTION_RAD, out=self._q)
-            np.rint(self._q, out=self._q)
-            self._q *= ENCODER_RESOLUTION_RAD
-        else:
-            self._q[:] = self._enc
-        np.minimum(self._fsr, robot.FOOT_FORCE_RANGE_N, out=self._force)
-        _quat_to_rpy(self._quat, self._rpy, self._tmp)
+        self._t[()] = self.data.time
+        if self._read_q:
+            self._read_joints()
+        if self._read_force:
+            np.minimum(self._fsr, self._fsr_max, out=self._force)
+        self._euler_read()
         if self._imu_sigma > 0.0:
-            self._rng.standard_normal(out=self._noise)
-            self._noise *= self._imu_sigma
-            self._rpy += self._noise
+            # One noise row per control step whatever is read, so the stream stays the same.
+            k = self._noise_next
+            if k == self._noise_avail:
+                self._draw_noise()
+                k = 0
+            np.add(self._rpy_read, self._noise_read[k], out=self._rpy_read)
+            self._noise_next = k + 1
+
+    def _read_joints(self) -> None:
+        q = self._q
+        if self.config.quantize_encoders:
+            np.multiply(self._enc, self._enc_inv, out=q)
+            np.rint(q, out=q)
+            np.multiply(q, self._enc_res, out=q)
+        else:
+            q[:] = self._enc
+
+    @contextmanager
+    def reading_only(self, reads: StateReads) -> Iterator[Simulator]:
+        """Refresh only what a controller reads while inside; everything again on exit.
+
+        For a loop whose controller reads only part of the state (``reads``, e.g.
+        `DecoupledController.reads`): the other derived parts (q, foot_force, the later
+        imu_rpy rows) are not computed per step and hold stale values inside. On exit they
+        are brought up to date, with the same values a full refresh would have given (the
+        IMU noise of the last step included), so the state after the loop is complete.
+
+        Not re-entrant: the exit of an inner block would switch full refreshes back on.
+
+        Args:
+            reads: What the controller reads.
+
+        Yields:
+            This simulator.
+        """
+        n = max(0, min(int(reads.imu_rows), len(robot.IMUS)))
+        self._read_q = bool(reads.joints)
+        self._read_force = bool(reads.foot_force)
+        if n == len(robot.IMUS):
+            self._euler_read = self._euler
+        elif n == 0:
+            self._euler_read = _nothing
+        else:
+            self._euler_read = _ImuEuler(self._quat[:n], self._rpy[:n])
+        self._rpy_read = self._rpy[:n]
+        self._noise_read = [row[:n] for row in self._noise_rows]
+        try:
+            yield self
+        finally:
+            lazy = (self._read_q, self._read_force, self._euler_read is self._euler)
+            self._read_q = self._read_force = True
+            self._euler_read = self._euler
+            self._rpy_read = self._rpy
+            self._noise_read = self._noise_rows
+            if not lazy[0]:
+                self._read_joints()
+            if not lazy[1]:
+                np.minimum(self._fsr, self._fsr_max, out=self._force)
+            if not lazy[2]:
+                self._euler()
+                if self._imu_sigma > 0.0 and self._noise_next > 0:
+                    np.add(self._rpy, self._noise_rows[self._noise_next - 1], out=self._rpy)
+
+    def _draw_noise(self) -> None:
+        """Draw the IMU angle noise of the next `_noise_steps` control steps.
+
+        `Generator.standard_normal` fills an array element by element, so one draw of k·12
+        values gives exactly the numbers of k draws of 12; ``*= sigma`` is elementwise too.
+        """
+        n = self._noise_steps
+        block = self._noise_block[:n]
+        self._rng.standard_normal(out=block)
+        block *= self._imu_sigma
+        self._noise_avail = n
 
     # --------------------------------------------------------------- queries
     @property
@@ -438,43 +599,81 @@ class Simulator:
         return self.data.qpos.copy()
 
 
+def _nothing() -> None:
+    pass
+
+
 def _ro(a: np.ndarray) -> np.ndarray:
     v = a.view()
     v.flags.writeable = False
     return v
 
 
-def _quat_to_rpy(quat: np.ndarray, out: np.ndarray, tmp: np.ndarray) -> None:
+class _ImuEuler:
+    """ZYX Euler angles of the IMU quaternions, written in place into a fixed buffer.
+
+    The products and sums are done on Python floats (``quat.tolist()`` once): a few hundred
+    nanoseconds instead of ~20 numpy calls on 4-element arrays, each costing ~0.5 µs of
+    dispatch. The transcendental functions stay numpy ufuncs, one call each for all IMUs:
+    numpy's SIMD ``arctan2``/``arcsin`` do not round like libm's ``math.atan2``/``math.asin``
+    in the last bit, and results must stay bit-identical to the vectorised original.
+    Every product and sum is evaluated in the original order (IEEE arithmetic is exactly
+    rounded, so the same operations give the same bits).
+
+    ``arctan2`` writes the whole contiguous (n, 3) output (a strided output costs it twice as
+    much): its pitch column gets atan2(0, 1) = 0, which ``arcsin`` then overwrites.
+
+    Measured cost of keeping them (benchmarks/profile_hot_path.py): on AVX-512 CPUs numpy's
+    SVML ``arctan2``/``arcsin`` make the *next* ``mj_step`` ~4 % slower (+7-9 µs per control
+    period, whatever the array size), presumably the core's AVX-512 frequency licence;
+    ``math.atan2``/``math.asin`` would avoid that but change the last bit of ~10 % of the
+    angles on those CPUs, i.e. the results.
+
+    Args:
+        quat: Unit quaternions (w, x, y, z), shape (n, 4) (a view that is refreshed in place).
+        out: Roll, pitch, yaw [rad], C-contiguous float64 of shape (n, 3), written by each call.
+    """
+
+    __slots__ = ("_quat", "_buf", "_num", "_den", "_sin", "_out", "_out_pitch", "_pack")
+
+    def __init__(self, quat: np.ndarray, out: np.ndarray):
+        n = quat.shape[0]
+        if out.shape != (n, 3) or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise ValueError("out must be a C-contiguous float64 array of shape (n, 3)")
+        self._quat = quat
+        # [atan2 numerators (n, 3) | denominators (n, 3) | asin arguments (n)], packed by one
+        # struct call (cheaper than converting a Python list into the array).
+        self._buf = np.zeros(7 * n)
+        self._num = self._buf[: 3 * n].reshape(n, 3)
+        self._den = self._buf[3 * n : 6 * n].reshape(n, 3)
+        self._sin = self._buf[6 * n :]
+        self._out = out
+        self._out_pitch = out[:, 1]
+        self._pack = struct.Struct(f"={7 * n}d").pack_into
+
+    def __call__(self) -> None:
+        """Recompute `out` from the current quaternions."""
+        num: list[float] = []
+        den: list[float] = []
+        sin: list[float] = []
+        for w, x, y, z in self._quat.tolist():
+            # roll = atan2(2(wx + yz), 1 - 2(x² + y²)); yaw = atan2(2(wz + xy), 1 - 2(y² + z²))
+            num += ((w * x + y * z) * 2.0, 0.0, (w * z + x * y) * 2.0)
+            den += ((x * x + y * y) * -2.0 + 1.0, 1.0, (y * y + z * z) * -2.0 + 1.0)
+            # pitch = asin(2(wy - zx)), clipped as np.clip does (NaN passes through)
+            a = (w * y - z * x) * 2.0
+            sin.append(-1.0 if a < -1.0 else (1.0 if a > 1.0 else a))
+        self._pack(self._buf, 0, *num, *den, *sin)
+        np.arctan2(self._num, self._den, out=self._out)
+        np.arcsin(self._sin, out=self._out_pitch)
+
+
+def _quat_to_rpy(quat: np.ndarray, out: np.ndarray, tmp: np.ndarray | None = None) -> None:
     """ZYX Euler angles of unit quaternions (w, x, y, z), written in place.
 
     Args:
         quat: Quaternions, shape (n, 4).
         out: Roll, pitch, yaw [rad], shape (n, 3).
-        tmp: Scratch space, shape (6, n).
+        tmp: Unused (kept for callers of the former signature).
     """
-    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    a, b = tmp[0], tmp[1]
-    # roll = atan2(2(wx + yz), 1 - 2(x² + y²))
-    np.multiply(w, x, out=a)
-    a += y * z
-    a *= 2.0
-    np.multiply(x, x, out=b)
-    b += y * y
-    b *= -2.0
-    b += 1.0
-    np.arctan2(a, b, out=out[:, 0])
-    # pitch = asin(2(wy - zx))
-    np.multiply(w, y, out=a)
-    a -= z * x
-    a *= 2.0
-    np.clip(a, -1.0, 1.0, out=a)
-    np.arcsin(a, out=out[:, 1])
-    # yaw = atan2(2(wz + xy), 1 - 2(y² + z²))
-    np.multiply(w, z, out=a)
-    a += x * y
-    a *= 2.0
-    np.multiply(y, y, out=b)
-    b += z * z
-    b *= -2.0
-    b += 1.0
-    np.arctan2(a, b, out=out[:, 2])
+    _ImuEuler(quat, out)()

@@ -34,7 +34,7 @@ from marta import robot
 from marta.control.ankle import AnkleConfig, AnkleController
 from marta.control.tfs import ANGLE_INDEX, TFSGenerator
 from marta.control.waist import WaistConfig, WaistController
-from marta.sim import RobotState
+from marta.sim import RobotState, StateReads
 
 _J = robot.JOINT_INDEX
 _A = ANGLE_INDEX
@@ -56,6 +56,10 @@ THESIS_TO_JOINT: tuple[tuple[int, int, float], ...] = (
 _SRC = np.array([s for s, _, _ in THESIS_TO_JOINT], dtype=np.intp)
 _DST = np.array([d for _, d, _ in THESIS_TO_JOINT], dtype=np.intp)
 _SIGN = np.array([g for _, _, g in THESIS_TO_JOINT])
+# The signs are ±1, so the per-step "multiply by the sign" is a negation of the few -1 rows
+# (x * -1.0 and -x are the same double); checked here so a new mapping cannot break that.
+assert set(_SIGN.tolist()) <= {1.0, -1.0}
+_NEG: tuple[int, ...] = tuple(i for i, g in enumerate(_SIGN.tolist()) if g < 0.0)
 #: Joints the TFS generator drives (the rest of the body below the waist stays at home).
 TFS_JOINTS: tuple[str, ...] = tuple(robot.JOINTS[d] for d in _DST)
 
@@ -117,6 +121,24 @@ class DecoupledController:
         self._home_gait = self.home[_DST].copy()
         self._targets = self.home.copy()
         self._blend = float(config.posture_blend_s)
+        # Fixed at construction; looked up once instead of every control step.
+        self._ankle_act = self.ankle.act if config.ankle.strategy != "ANK-01" else None
+        self._waist_act = self.waist.act if self.waist.active else None
+
+    @property
+    def reads(self) -> StateReads:
+        """The parts of the state `act` reads; `rollout.run_trial` refreshes only these.
+
+        t, and the imu_rpy/imu_gyro rows of the chest (waist PID) and of pelvis and feet
+        (ANK-02/03 feedback); never q or foot_force. Keep this in step with `act` and the
+        parts it calls (tests/test_bench.py compares run_trial with a full refresh).
+        """
+        rows = 0
+        if self._waist_act is not None:
+            rows = robot.IMU_INDEX["chest"] + 1
+        if self._ankle_act is not None:
+            rows = len(robot.IMUS)  # pelvis and both feet (rows 1..3)
+        return StateReads(imu_rows=rows, joints=False, foot_force=False)
 
     def reset(self, state: RobotState) -> None:
         """Start a trial (time origin = the state's time)."""
@@ -128,10 +150,13 @@ class DecoupledController:
         out = self._targets
         if self.tfs is not None:
             t = float(state.t)
-            self.tfs.angles(t, self._angles)
+            a = self.tfs.angles(t, self._angles)
             g = self._gait
-            np.take(self._angles, _SRC, out=g)
-            g *= _SIGN
+            # ndarray.take, not np.take: the function's dispatch costs ~1.3 µs more per call;
+            # mode="clip" writes straight into `g` (the indices are valid, so no clipping).
+            a.take(_SRC, out=g, mode="clip")
+            for i in _NEG:
+                g[i] = -g[i]
             if t < self._blend:
                 # smoothstep from home so the first cycle's offset pose is not a step input
                 s = t / self._blend
@@ -140,7 +165,8 @@ class DecoupledController:
                 g *= s
                 g += self._home_gait
             out[_DST] = g
-            self.ankle.act(state, out)
-        if self.waist.active:
-            self.waist.act(state, out)
+            if self._ankle_act is not None:  # ANK-01 adds no feedback
+                self._ankle_act(state, out)
+        if self._waist_act is not None:
+            self._waist_act(state, out)
         return out

@@ -448,18 +448,21 @@ class TFSGenerator:
             lknp = o_kn
             shp = df * self._D_minus * s
         plvr = df * (self._A_plvR * math.sin(w * (t - self._t2_plvR)))
-        out[0] = df
-        out[1] = rplvp
-        out[2] = lplvp
-        out[3] = rknp
-        out[4] = lknp
-        out[5] = plvr
-        out[6] = plvr
-        out[7] = shp
-        out[8] = -(rplvp + rknp)
-        out[9] = -(lplvp + lknp)
-        out[10] = -plvr
-        out[11] = -plvr
+        # One slice assignment instead of twelve numpy item writes (~1 µs less per step).
+        out[:12] = (
+            df,
+            rplvp,
+            lplvp,
+            rknp,
+            lknp,
+            plvr,
+            plvr,
+            shp,
+            -(rplvp + rknp),
+            -(lplvp + lknp),
+            -plvr,
+            -plvr,
+        )
         return out
 
 

@@ -157,8 +157,11 @@ class WaistController:
 
     def act(self, state: RobotState, out: np.ndarray) -> None:
         """Write the waist targets into `out` (the 25-vector) in place."""
-        rpy = state.imu_rpy[0]
-        gyro = state.imu_gyro[0]
+        # Two small lists of Python floats (the same values float() gives) instead of six
+        # numpy scalar reads; the chest is row 0.
+        rpy = state.imu_rpy[0].tolist()
+        gyro = state.imu_gyro[0].tolist()
+        yaw0 = self._yaw0
         for idx, axis, home, pid in self._loops:
-            setpoint = self._yaw0 if axis == 2 else 0.0
-            out[idx] = home + pid.update(setpoint, float(rpy[axis]), float(gyro[axis]))
+            setpoint = yaw0 if axis == 2 else 0.0
+            out[idx] = home + pid.update(setpoint, rpy[axis], gyro[axis])

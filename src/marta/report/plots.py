@@ -12,8 +12,8 @@ returns the path.
 from __future__ import annotations
 
 import csv
-import math
 import io
+import math
 import os
 import zipfile
 from collections.abc import Mapping, Sequence

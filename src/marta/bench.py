@@ -1,0 +1,620 @@
+"""`marta bench`: physics limit, closed-loop cost, evaluator scaling, thesis wall time.
+
+Everything is measured in one run and every ratio is taken between numbers measured side by
+side, because the machines this runs on are shared and noisy:
+
+* raw ``mj_step`` steps/s of the scene at ``home`` (``mj_step(nstep)`` per control period,
+  constant ``ctrl``, no Python per physics step): the physics limit;
+* closed-loop steps/s: `rollout.run_trial` with the EXP-05 controller (waist PID on three
+  axes + TFS) on `BENCH_GENOME`, a low-amplitude swaying genome that stays up (checked every
+  repetition: a fallen robot is cheaper to simulate and would flatter the number);
+* the two are measured alternately ``repeats`` times; the headline ratio is best ÷ best
+  (the least-disturbed run of each), the median of the paired ratios is reported beside it;
+* evaluations/s with 1..N workers on the process pool and on Ray, on one fixed batch (the
+  bench genome under different genome ids, so every genome gets its own seeded trial and all
+  cost the same), and the scaling efficiency evals/s(N) / (N · evals/s(1));
+* the projected wall time of the thesis protocol (100 + 80·80 genomes × 3 trials × 35 s).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import replace
+
+import mujoco
+import numpy as np
+
+from marta.control.tfs import GENE_NAMES, LOWER, UPPER, genome_from_dict
+from marta.evaluators import EvalSpec, Evaluator, ProcessEvaluator
+from marta.experiments import Experiment, get_experiment
+from marta.rollout import run_trial, trial_seed
+from marta.sim import Simulator
+
+#: EXP-05 genome used for the closed-loop numbers: a slow (T = 0.8 s) low-amplitude sway of
+#: hips, knees and arms inside Table 6 bounds that stays up for 35 s under the EXP-05
+#: perturbations (verified by the benchmark itself on every repetition).
+BENCH_GENOME: dict[str, float] = {
+    "T": 0.8,
+    "D_plus": 0.03,
+    "A_plvP": -0.045,
+    "O_plvP": 0.036,
+    "A_plvR": 0.018,
+    "t2_plvR": 0.0,
+    "C_knP": -0.09,
+    "O_knP": -0.075,
+    "t2_knP": 0.0,
+}
+BENCH_EXPERIMENT = "EXP-05"
+#: The thesis protocol (§6.4.1): initial population + generations × children.
+THESIS_GENOMES = 100 + 80 * 80
+THESIS_TRIALS = 3
+THESIS_SECONDS = 35.0
+
+#: Sizes of the two modes: quick finishes in well under a minute on 2 cores.
+_SIZES = {
+    True: {"hot_seconds": 5.0, "repeats": 7, "batch_per_worker": 4, "eval_seconds": 3.0,
+           "scaling_repeats": 2, "early_stop_genomes": 8},
+    False: {"hot_seconds": 15.0, "repeats": 7, "batch_per_worker": 8, "eval_seconds": 8.0,
+            "scaling_repeats": 3, "early_stop_genomes": 24},
+}  # fmt: skip
+
+
+def _log(msg: str) -> None:
+    print(f"bench: {msg}", file=sys.stderr, flush=True)
+
+
+# ------------------------------------------------------------------ single core
+class _Clock:
+    """Wall and CPU time of this thread around a block [s].
+
+    CPU time leaves out the time other processes held the core, so rates from it stay
+    meaningful on a shared machine; on an idle one the two agree.
+    """
+
+    def __enter__(self) -> _Clock:
+        self.wall = time.perf_counter()
+        self.cpu = time.thread_time()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.wall = time.perf_counter() - self.wall
+        self.cpu = time.thread_time() - self.cpu
+
+
+def _home(sim: Simulator) -> None:
+    m, d = sim.model, sim.data
+    mujoco.mj_resetDataKeyframe(m, d, sim._home_key)
+    mujoco.mj_forward(m, d)
+    d.ctrl[:] = sim.home_targets
+
+
+def raw_step_rate(sim: Simulator, seconds: float) -> tuple[_Clock, int]:
+    """Physics only: the scene at ``home`` with constant targets, ``mj_step(nstep)`` chunks.
+
+    Args:
+        sim: A Simulator (its model and data are used directly).
+        seconds: Simulated time [s].
+
+    Returns:
+        (times, physics steps).
+    """
+    m, d = sim.model, sim.data
+    _home(sim)
+    nstep = sim.config.substeps
+    n = round(seconds / sim.config.ctrl_dt)
+    step = mujoco.mj_step
+    with _Clock() as c:
+        for _ in range(n):
+            step(m, d, nstep=nstep)
+    return c, n * nstep
+
+
+def _solver_iterations(sim: Simulator, n: int, targets: np.ndarray | None) -> float:
+    # Outside the timed loops: mean Newton iterations per physics step (the physics workload).
+    m, d = sim.model, sim.data
+    total = 0
+    for k in range(n):
+        if targets is not None:
+            d.ctrl[:] = targets[k]
+        for _ in range(sim.config.substeps):
+            mujoco.mj_step(m, d)
+            total += int(d.solver_niter[0])
+    return total / (n * sim.config.substeps)
+
+
+def replay_rate(
+    sim: Simulator, targets: np.ndarray, seed: int, own: bool = False
+) -> tuple[_Clock, int]:
+    """Physics only, on the closed loop's own trajectory: its targets replayed.
+
+    Args:
+        sim: The Simulator the trajectory came from.
+        targets: Joint targets of every control step, shape (n, 25).
+        seed: The trial's seed (same perturbations, so the same trajectory).
+        own: Step as `Simulator.step` does (sensors evaluated only in a period's last physics
+            step) instead of one plain ``mj_step(nstep)`` per period.
+
+    Returns:
+        (times, physics steps).
+    """
+    m, d = sim.model, sim.data
+    nstep = sim.config.substeps
+    step = mujoco.mj_step
+    physics = sim._physics
+    ctrl = d.ctrl
+    sim.reset(seed)
+    with _Clock() as c:
+        if own:
+            for row in targets:
+                ctrl[:] = row
+                physics()
+        else:
+            for row in targets:
+                ctrl[:] = row
+                step(m, d, nstep=nstep)
+    return c, len(targets) * nstep
+
+
+def sim_step_rate(sim: Simulator, seconds: float, seed: int = 0) -> tuple[_Clock, int]:
+    """`Simulator.step` with a constant target: sensors and checks, no controller.
+
+    Args:
+        sim: The Simulator.
+        seconds: Simulated time [s].
+        seed: Reset seed.
+
+    Returns:
+        (times, physics steps).
+    """
+    sim.reset(seed)
+    targets = sim.home_targets.copy()
+    n = round(seconds / sim.config.ctrl_dt)
+    step = sim.step
+    with _Clock() as c:
+        for _ in range(n):
+            step(targets)
+    return c, n * sim.config.substeps
+
+
+def closed_loop_rate(
+    exp: Experiment, genome: np.ndarray, sim: Simulator, seconds: float, seed: int
+) -> tuple[_Clock, int, bool]:
+    """A whole `run_trial`: controller, sensors, checks and physics.
+
+    Args:
+        exp: The experiment (its controller runs every control step).
+        genome: The TFS genome.
+        sim: A Simulator built from ``exp.sim_config()``.
+        seconds: Trial length [s].
+        seed: Trial seed.
+
+    Returns:
+        (times, physics steps, whether the robot fell).
+    """
+    with _Clock() as c:
+        r = run_trial(exp, genome, seed, seconds, sim=sim)
+    return c, round(r.sim_seconds / sim.config.sim_dt), bool(r.fell)
+
+
+def hot_path(seconds: float, repeats: int) -> dict:
+    """Raw physics, `Simulator.step`, the closed loop and its replay, measured alternately.
+
+    Five loops: raw (``mj_step(nstep)`` at home, constant ctrl), sim_step (`Simulator.step`
+    with constant targets), closed_loop (`run_trial`, EXP-05, bench genome), replay (its
+    targets replayed with plain ``mj_step(nstep)``) and replay_own (replayed with the
+    Simulator's own stepping, which skips sensor evaluation where nobody reads it).
+
+    Args:
+        seconds: Simulated time per measurement [s].
+        repeats: Alternating repetitions.
+
+    Returns:
+        Best rates [physics steps/s] by wall and by CPU time, the cost ratios (from CPU
+        time, best ÷ best; wall-time ratios and per-repetition medians beside them) and the
+        solver iterations per step of the raw and the closed-loop workloads.
+
+    Raises:
+        RuntimeError: The bench genome fell (the closed-loop number would be meaningless).
+    """
+    exp = get_experiment(BENCH_EXPERIMENT)
+    sim = Simulator(exp.sim_config())
+    genome = genome_from_dict(BENCH_GENOME)
+    seed = trial_seed(1, 0, 0)
+    logged = run_trial(exp, genome, seed, seconds, sim=sim, log=True)
+    if logged.fell:
+        raise RuntimeError("the bench genome fell: the closed-loop figure would be wrong")
+    targets = logged.log["targets"]
+    samples: dict[str, dict[str, list[float]]] = {
+        k: {"wall": [], "cpu": []}
+        for k in ("raw", "sim_step", "closed_loop", "replay", "replay_own")
+    }
+    niter: dict[str, float] = {}
+
+    def add(name: str, clock: _Clock, steps: int) -> None:
+        samples[name]["wall"].append(steps / clock.wall)
+        samples[name]["cpu"].append(steps / max(clock.cpu, 1e-9))
+
+    for i in range(repeats):
+        c, n = raw_step_rate(sim, seconds)
+        add("raw", c, n)
+        c, n = sim_step_rate(sim, seconds, seed=i)
+        add("sim_step", c, n)
+        c, n, fell = closed_loop_rate(exp, genome, sim, seconds, seed)
+        if fell:
+            raise RuntimeError("the bench genome fell: the closed-loop figure would be wrong")
+        add("closed_loop", c, n)
+        c, n = replay_rate(sim, targets, seed)
+        add("replay", c, n)
+        c, n = replay_rate(sim, targets, seed, own=True)
+        add("replay_own", c, n)
+    # The workloads differ: a robot standing still at home lets the solver stop after ~1
+    # iteration; the controller's moving targets need ~2 (so its physics costs ~12 % more).
+    _home(sim)
+    niter["raw"] = _solver_iterations(sim, len(targets), None)
+    sim.reset(seed)
+    niter["closed_loop"] = _solver_iterations(sim, len(targets), targets)
+
+    best = {k: {t: max(v[t]) for t in v} for k, v in samples.items()}
+
+    def ratio(a: str, b: str, t: str = "cpu") -> float:
+        return best[a][t] / best[b][t]
+
+    def median_ratio(a: str, b: str) -> float:
+        return statistics.median(
+            x / y for x, y in zip(samples[a]["cpu"], samples[b]["cpu"], strict=True)
+        )
+
+    # Python's cost: the closed loop minus the physics it runs (the Simulator's own stepping).
+    python_us = 1e6 * (1.0 / best["closed_loop"]["cpu"] - 1.0 / best["replay_own"]["cpu"])
+    physics_us = 1e6 / best["replay_own"]["cpu"]
+    per_ctrl = sim.config.substeps
+    return {
+        "raw_steps_per_s": best["raw"]["wall"],
+        "closed_loop_steps_per_s": best["closed_loop"]["wall"],
+        "sim_step_steps_per_s": best["sim_step"]["wall"],
+        "replay_steps_per_s": best["replay"]["wall"],
+        "replay_own_steps_per_s": best["replay_own"]["wall"],
+        "raw_steps_per_cpu_s": best["raw"]["cpu"],
+        "closed_loop_steps_per_cpu_s": best["closed_loop"]["cpu"],
+        "sim_step_steps_per_cpu_s": best["sim_step"]["cpu"],
+        "replay_steps_per_cpu_s": best["replay"]["cpu"],
+        "replay_own_steps_per_cpu_s": best["replay_own"]["cpu"],
+        "closed_loop_ratio": ratio("closed_loop", "raw"),
+        "closed_loop_ratio_wall": ratio("closed_loop", "raw", "wall"),
+        "closed_loop_ratio_median": median_ratio("closed_loop", "raw"),
+        "closed_loop_ratio_same_trajectory": ratio("closed_loop", "replay"),
+        "closed_loop_ratio_same_trajectory_median": median_ratio("closed_loop", "replay"),
+        "closed_loop_ratio_own_physics": ratio("closed_loop", "replay_own"),
+        "sim_step_ratio": ratio("sim_step", "raw"),
+        "replay_ratio": ratio("replay", "raw"),
+        "sensor_skip_gain": ratio("replay_own", "replay"),
+        "python_us_per_control_step": python_us * per_ctrl,
+        "physics_us_per_control_step": physics_us * per_ctrl,
+        "python_fraction_of_physics": python_us / physics_us,
+        "solver_iterations_per_step": niter,
+        "hot_path_samples": samples,
+        "seconds_per_sample": seconds,
+        "repeats": repeats,
+        "seed": seed,
+        "fell": False,
+    }
+
+
+def early_stop_fraction(n: int, seed: int = 0) -> dict:
+    """Mean fraction of a 35 s trial a random genome stays up (so is simulated).
+
+    The genomes are uniform in the Table 6 bounds, as the GA's initial population is. Evolved
+    populations stay up longer, so this is the optimistic end for a whole run.
+
+    Args:
+        n: Number of genomes.
+        seed: Seed of the genomes and of their trials.
+
+    Returns:
+        ``{"fraction", "genomes", "source"}``.
+    """
+    exp = get_experiment(BENCH_EXPERIMENT)
+    sim = Simulator(exp.sim_config())
+    rng = np.random.default_rng(seed)
+    times = []
+    for i in range(n):
+        g = rng.uniform(LOWER, UPPER)
+        r = run_trial(exp, g, trial_seed(seed, i, 0), THESIS_SECONDS, sim=sim)
+        times.append(r.time_s)
+    return {
+        "fraction": float(np.mean(times)) / THESIS_SECONDS,
+        "genomes": n,
+        "source": f"{n} genomes uniform in Table 6 bounds (the GA's generation 0), EXP-05, "
+        f"one {THESIS_SECONDS:g} s trial each",
+    }
+
+
+# ------------------------------------------------------------------ scaling
+def bench_batch(per_worker: int, workers: int) -> tuple[list[int], np.ndarray]:
+    """The fixed scaling batch: the bench genome under ``per_worker · workers`` genome ids."""
+    n = per_worker * workers
+    g = genome_from_dict(BENCH_GENOME)
+    return list(range(1000, 1000 + n)), np.tile(g, (n, 1))
+
+
+def _warm(ev: Evaluator, workers: int) -> None:
+    # Spawn every worker and build its Simulator before timing: many very short genomes
+    # (same experiment, so the workers' cached Simulator is the one the batch uses).
+    spec = ev.spec
+    ev.spec = replace(spec, seconds=0.05)
+    try:
+        ids, genomes = bench_batch(4, workers)
+        ev.evaluate(ids, genomes)
+    finally:
+        ev.spec = spec
+
+
+def evals_per_s(
+    make: Callable[[int], Evaluator],
+    workers: list[int],
+    per_worker: int,
+    repeats: int,
+) -> dict:
+    """Evaluations/s of one backend for each worker count, on the same batch.
+
+    Args:
+        make: Builds an evaluator with the given number of workers.
+        workers: Worker counts to measure.
+        per_worker: Batch size per worker at the largest count (the batch is fixed).
+        repeats: Timed repetitions per count (best is kept).
+
+    Returns:
+        ``{"evals_per_s": {N: rate}, "scaling_efficiency": {N: eff}, "evals_per_cpu_s":
+        {N: rate}, "cpu_efficiency": {N: eff}, "fell": count, "batch": size}``. The CPU
+        figures count the workers' own CPU time (Linux /proc; absent elsewhere): evaluations
+        per worker-CPU-second at N over that at 1 shows what running side by side costs the
+        workers (shared caches, memory, clock), independent of how much of the machine
+        other processes left them, which the wall-clock efficiency also contains.
+    """
+    ids, genomes = bench_batch(per_worker, max(workers))
+    rates: dict[str, float] = {}
+    cpu_rates: dict[str, float] = {}
+    fell = 0
+    for n in workers:
+        with make(n) as ev:
+            _warm(ev, n)
+            pids = _worker_pids(ev)
+            best = math.inf
+            cpu0 = _cpu_seconds(pids)
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                res = ev.evaluate(ids, genomes)
+                best = min(best, time.perf_counter() - t0)
+            cpu1 = _cpu_seconds(pids)
+            fell = max(fell, sum(any(t["fell"] for t in r.trials) for r in res))
+            bad = [r.status for r in res if r.status != "ok"]
+            if bad:
+                raise RuntimeError(f"{len(bad)} bench evaluations failed: {bad[:3]}")
+        rates[str(n)] = len(ids) / best
+        if cpu0 is not None and cpu1 is not None and cpu1 > cpu0:
+            cpu_rates[str(n)] = len(ids) * repeats / (cpu1 - cpu0)
+    one = rates.get("1")
+    eff = {k: (v / (int(k) * one) if one else math.nan) for k, v in rates.items()}
+    out = {"evals_per_s": rates, "scaling_efficiency": eff, "fell": fell, "batch": len(ids)}
+    if "1" in cpu_rates:
+        out["evals_per_cpu_s"] = cpu_rates
+        out["cpu_efficiency"] = {k: v / cpu_rates["1"] for k, v in cpu_rates.items()}
+    return out
+
+
+def _worker_pids(ev: Evaluator) -> list[int]:
+    pool = getattr(ev, "_pool", None)  # ProcessEvaluator
+    if pool is not None:
+        return [p.pid for p in getattr(pool, "_processes", {}).values()]
+    if getattr(ev, "backend", "") == "ray":
+        return ev.worker_pids()  # type: ignore[attr-defined]
+    return []
+
+
+def _cpu_seconds(pids: list[int]) -> float | None:
+    """CPU time (user + system) of these processes [s] (Linux; None if unavailable)."""
+    if not pids:
+        return None
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    total = 0
+    try:
+        for pid in pids:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])  # utime, stime
+    except (OSError, ValueError, IndexError):
+        return None
+    return total / tick
+
+
+def _ray_available() -> bool:
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def worker_counts(max_workers: int) -> list[int]:
+    """1..N for N <= 4, else 1, 2, 4, 8, ... and N (one pool start per count adds up)."""
+    if max_workers <= 4:
+        return list(range(1, max_workers + 1))
+    counts = [1]
+    while counts[-1] * 2 < max_workers:
+        counts.append(counts[-1] * 2)
+    return [*counts, max_workers]
+
+
+def scaling(backends: list[str], max_workers: int, quick: bool) -> dict:
+    """Evaluations/s for 1..max_workers workers per backend (see `evals_per_s`)."""
+    sz = _SIZES[quick]
+    exp = get_experiment(BENCH_EXPERIMENT)
+    spec = EvalSpec.make(exp, exp.fitness, 1, sz["eval_seconds"], 1)
+    counts = worker_counts(max_workers)
+    out: dict[str, dict] = {}
+    for b in backends:
+        t0 = time.perf_counter()
+        if b == "process":
+            out[b] = evals_per_s(
+                lambda n: ProcessEvaluator(spec, n),
+                counts,
+                sz["batch_per_worker"],
+                sz["scaling_repeats"],
+            )
+        elif b == "ray":
+            if not _ray_available():
+                out[b] = {"skipped": "install the ray extra: pip install 'marta[ray]'"}
+                continue
+            from marta.ray_backend import RayEvaluator, local_ray
+
+            t_start = time.perf_counter()
+            with local_ray(max_workers):
+                start_s = time.perf_counter() - t_start
+                out[b] = evals_per_s(
+                    lambda n: RayEvaluator(spec, n),
+                    counts,
+                    sz["batch_per_worker"],
+                    sz["scaling_repeats"],
+                )
+            out[b]["ray_start_s"] = start_s
+        elif b == "serial":
+            from marta.evaluators import SerialEvaluator
+
+            out[b] = evals_per_s(lambda n: SerialEvaluator(spec), [1], sz["batch_per_worker"], 1)
+        else:
+            from marta.errors import MartaInputError
+
+            raise MartaInputError(f"--backends: unknown backend {b!r} (process, ray, serial)")
+        out[b]["wall_s"] = time.perf_counter() - t0
+        _log(f"{b}: evals/s {out[b]['evals_per_s']}")
+    return out
+
+
+# ------------------------------------------------------------------ projection
+def thesis_projection(closed_loop_steps_per_s: float, efficiency: dict, fraction: dict) -> dict:
+    """Wall time of the thesis protocol at the measured closed-loop rate.
+
+    Args:
+        closed_loop_steps_per_s: Physics steps/s of one worker on the closed loop.
+        efficiency: ``{N: scaling efficiency}`` of the process pool.
+        fraction: `early_stop_fraction` output.
+
+    Returns:
+        Seconds and hours for 1..N workers, without and with the early stop on falls.
+    """
+    sim_dt = get_experiment(BENCH_EXPERIMENT).sim_config().sim_dt
+    steps = THESIS_GENOMES * THESIS_TRIALS * THESIS_SECONDS / sim_dt
+    one = steps / closed_loop_steps_per_s
+    f = fraction["fraction"]
+    by_n = {}
+    for n, eff in efficiency.items():
+        speed = int(n) * (eff if math.isfinite(eff) else 1.0)
+        by_n[n] = {
+            "no_early_stop_s": one / speed,
+            "early_stop_s": one * f / speed,
+            "no_early_stop_h": one / speed / 3600.0,
+            "early_stop_h": one * f / speed / 3600.0,
+        }
+    return {
+        "genomes": THESIS_GENOMES,
+        "trials": THESIS_TRIALS,
+        "seconds": THESIS_SECONDS,
+        "physics_steps": steps,
+        "workers": by_n,
+        "early_stop_fraction": f,
+        "early_stop_source": fraction["source"],
+        "note": "no_early_stop: every trial runs its 35 s (upper bound); early_stop: trials "
+        "end at the fall, with the mean fraction up of random genomes (GA generation 0; "
+        "evolved populations stay up longer, so a real run lies between the two). The "
+        "closed-loop rate is that of a standing robot; multiply by the mean time_s / 35 of "
+        "a finished run's evaluations.csv for its own figure.",
+    }
+
+
+# ------------------------------------------------------------------ entry
+def machine() -> dict:
+    """CPU count, platform and load of this machine."""
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = []
+    return {
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "loadavg_1_5_15": load,
+    }
+
+
+def _versions() -> dict:
+    from marta.runs import versions
+
+    v = versions()
+    try:
+        import ray
+
+        v["ray"] = ray.__version__
+    except ImportError:
+        v["ray"] = None
+    return v
+
+
+def run_bench(
+    quick: bool = False, max_workers: int | None = None, backends: str = "process,ray"
+) -> dict:
+    """Measure everything `marta bench` reports.
+
+    Args:
+        quick: Small sizes (well under a minute on 2 cores).
+        max_workers: Largest worker count (default: the CPU count).
+        backends: Comma-separated evaluator backends to scale ("process", "ray", "serial");
+            an empty string skips the scaling part.
+
+    Returns:
+        A JSON-able dict with at least ``raw_steps_per_s``, ``closed_loop_steps_per_s``,
+        ``closed_loop_ratio``, ``evals_per_s``, ``scaling_efficiency`` (backend -> N -> eff),
+        ``scaling_efficiency_at_2`` (backend -> eff, the headline), ``projected_thesis``,
+        ``machine`` and ``versions``.
+    """
+    t_start = time.perf_counter()
+    sz = _SIZES[bool(quick)]
+    n_max = int(max_workers) if max_workers else (os.cpu_count() or 1)
+    names = [b.strip() for b in (backends or "").split(",") if b.strip()]
+    m0 = machine()
+    _log(f"hot path ({sz['repeats']} x {sz['hot_seconds']:g} s, alternating)")
+    hp = hot_path(sz["hot_seconds"], sz["repeats"])
+    _log(
+        f"raw {hp['raw_steps_per_cpu_s']:.0f}, closed loop "
+        f"{hp['closed_loop_steps_per_cpu_s']:.0f}, replay {hp['replay_steps_per_cpu_s']:.0f} "
+        f"steps/CPU-s; closed/raw {hp['closed_loop_ratio']:.3f}, closed/replay "
+        f"{hp['closed_loop_ratio_same_trajectory']:.3f}"
+    )
+    sc = scaling(names, n_max, bool(quick))
+    _log(f"early stop sample ({sz['early_stop_genomes']} random genomes)")
+    frac = early_stop_fraction(sz["early_stop_genomes"])
+    eff = {b: r["scaling_efficiency"] for b, r in sc.items() if "scaling_efficiency" in r}
+    proc_eff = eff.get("process", {str(n): 1.0 for n in range(1, n_max + 1)})
+    out = {
+        "quick": bool(quick),
+        "experiment": BENCH_EXPERIMENT,
+        "genome": dict(zip(GENE_NAMES, genome_from_dict(BENCH_GENOME).tolist(), strict=True)),
+        **hp,
+        "evals_per_s": {b: r["evals_per_s"] for b, r in sc.items() if "evals_per_s" in r},
+        "scaling_efficiency": eff,
+        "scaling_efficiency_at_2": {b: e.get("2") for b, e in eff.items()},
+        "cpu_efficiency": {b: r["cpu_efficiency"] for b, r in sc.items() if "cpu_efficiency" in r},
+        "scaling": sc,
+        "eval_spec": {"trials": 1, "seconds": sz["eval_seconds"]},
+        "projected_thesis": thesis_projection(hp["closed_loop_steps_per_cpu_s"], proc_eff, frac),
+        "machine": {**m0, "loadavg_end": machine()["loadavg_1_5_15"]},
+        "versions": _versions(),
+    }
+    out["wall_s"] = time.perf_counter() - t_start
+    return out
