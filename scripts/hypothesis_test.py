@@ -3,8 +3,9 @@
 1. Draw N genomes uniformly within Table 6's bounds (fixed seed). For each of EXP-01..05,
    the fraction that stay up >= 15 s (one seeded trial each, the arm's perturbations), with
    Wilson 95 % confidence intervals.
-2. Around a good gait: M neighbours, each gene perturbed uniformly by up to ±10 % of its
-   Table 6 range (clipped to the bounds); the same fraction per arm.
+2. Around a good gait: M neighbours, each gene multiplied by a uniform factor in
+   [0.9, 1.1] (±10 % of its value; ``--perturb range`` uses ±10 % of its Table 6 range
+   instead), clipped to the bounds; the same fraction per arm.
 
 Usage:
     python scripts/hypothesis_test.py --out results/hypothesis [--n 1000] [--neighbours 300]
@@ -73,6 +74,7 @@ def main() -> int:
     p.add_argument("--seconds", type=float, default=15.0)
     p.add_argument("--seed", type=int, default=2026)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--perturb", choices=("value", "range"), default="value")
     a = p.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -83,38 +85,40 @@ def main() -> int:
         "command": " ".join(sys.argv),
         "seed": a.seed,
         "seconds": a.seconds,
-        "uniform": [
-            survival(arm, uniform, a.seconds, a.seed, a.workers, "uniform") for arm in ARMS
-        ],
+        "uniform": [survival(arm, uniform, a.seconds, a.seed, a.workers, "uniform") for arm in ARMS]
+        if a.n
+        else [],
     }
     if a.gait:
         g = load_genome(a.gait)
-        span = UPPER - LOWER
-        nb = np.clip(g + rng.uniform(-0.1, 0.1, (a.neighbours, len(g))) * span, LOWER, UPPER)
+        u = rng.uniform(-0.1, 0.1, (a.neighbours, len(g)))
+        step = u * (UPPER - LOWER) if a.perturb == "range" else u * np.abs(g)
+        nb = np.clip(g + step, LOWER, UPPER)
         result["gait"] = a.gait
+        result["perturb"] = a.perturb
         result["neighbours"] = [
             survival(arm, nb, a.seconds, a.seed + 1, a.workers, "±10%") for arm in ARMS
         ]
     result["wall_s"] = round(time.time() - t0, 1)
     (out / "hypothesis.json").write_text(json.dumps(result, indent=2) + "\n")
+
+    def cell(s: dict) -> str:
+        lo, hi = s["ci95"]
+        return (
+            f" {s['up']}/{s['n']} ({100 * s['fraction']:.1f} %) | {100 * lo:.1f}–{100 * hi:.1f} % |"
+        )
+
+    parts = [
+        (k, t)
+        for k, t in (("uniform", "uniform: up ≥ 15 s"), ("neighbours", "±10 % neighbours"))
+        if result.get(k)
+    ]
     lines = [
-        "| arm | uniform: up ≥ 15 s | 95 % CI |"
-        + (" ±10 % neighbours | 95 % CI |" if a.gait else ""),
-        "|---|---|---|" + ("---|---|" if a.gait else ""),
+        "| arm |" + "".join(f" {t} | 95 % CI |" for _, t in parts),
+        "|---|" + "---|---|" * len(parts),
     ]
     for i, arm in enumerate(ARMS):
-        u = result["uniform"][i]
-        row = (
-            f"| {arm} | {u['up']}/{u['n']} ({100 * u['fraction']:.1f} %) | "
-            f"{100 * u['ci95'][0]:.1f}–{100 * u['ci95'][1]:.1f} % |"
-        )
-        if a.gait:
-            v = result["neighbours"][i]
-            row += (
-                f" {v['up']}/{v['n']} ({100 * v['fraction']:.1f} %) | "
-                f"{100 * v['ci95'][0]:.1f}–{100 * v['ci95'][1]:.1f} % |"
-            )
-        lines.append(row)
+        lines.append(f"| {arm} |" + "".join(cell(result[k][i]) for k, _ in parts))
     (out / "hypothesis.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

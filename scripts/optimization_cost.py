@@ -21,18 +21,32 @@ from pathlib import Path
 import numpy as np
 
 
-def first_stable(run: Path) -> int | None:
-    """1-based count of evaluations up to and including the first all-trials-up genome."""
+def first_stable(run: Path, min_dx_m: float | None = None) -> int | None:
+    """1-based count of evaluations up to and including the first all-trials-up genome.
+
+    With `min_dx_m`, the genome must also have walked at least that far on average (a
+    robot that stands still for 35 s "stays up" too).
+    """
     cfg = json.loads((run / "config.json").read_text())
     seconds, trials = float(cfg["seconds"]), int(cfg["trials"])
     with open(run / "evaluations.csv", newline="") as f:
         for k, row in enumerate(csv.DictReader(f), 1):
-            if row["status"] == "ok" and all(
-                row[f"t{i}_fell"] == "0" and float(row[f"t{i}_time_s"]) >= seconds
-                for i in range(trials)
+            if (
+                row["status"] == "ok"
+                and all(
+                    row[f"t{i}_fell"] == "0" and float(row[f"t{i}_time_s"]) >= seconds
+                    for i in range(trials)
+                )
+                and (min_dx_m is None or float(row["mean_dx_m"]) >= min_dx_m)
             ):
                 return k
     return None
+
+
+def _median_or_none(xs: list[int | None]) -> float | None:
+    """Median where an unfound run counts as beyond its budget; None if that is the median."""
+    med = float(np.median([x if x is not None else np.inf for x in xs]))
+    return med if np.isfinite(med) else None
 
 
 def curve(run: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -61,7 +75,9 @@ def main() -> int:
             {
                 "run": str(r),
                 "seed": cfg["seed"],
+                "fitness_name": cfg["fitness"],
                 "first_stable": first_stable(r),
+                "first_walker_1m": first_stable(r, 1.0),
                 "evaluations": int(ev[-1]),
                 "best": float(best[-1]),
                 "ev": ev,
@@ -78,6 +94,8 @@ def main() -> int:
             "runs": [{k: v for k, v in x.items() if k not in ("ev", "curve")} for x in runs],
             "median_first_stable": None if not np.isfinite(med) else med,
             "found_in": f"{len(found)}/{len(fs)}",
+            "median_first_walker_1m": _median_or_none([x["first_walker_1m"] for x in runs]),
+            "walker_found_in": f"{sum(x['first_walker_1m'] is not None for x in runs)}/{len(runs)}",
         }
     (out / "optimization_cost.json").write_text(json.dumps(summary, indent=2) + "\n")
 
@@ -99,7 +117,8 @@ def main() -> int:
             grid, np.nanmin(ys, axis=0), np.nanmax(ys, axis=0), color=line.get_color(), alpha=0.15
         )
     ax.set_xlabel("genome evaluations")
-    ax.set_ylabel("best fitness so far")
+    names = sorted({x["fitness_name"] for runs in by_opt.values() for x in runs})
+    ax.set_ylabel(f"best fitness so far ({', '.join(names)})")
     ax.set_title("GA vs CMA-ES at equal budgets (band: min-max over seeds)")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
@@ -108,7 +127,8 @@ def main() -> int:
     for opt, s in summary.items():
         print(
             f"{opt}: median evaluations to the first all-trials-stable genome = "
-            f"{s['median_first_stable']} (found in {s['found_in']} runs)"
+            f"{s['median_first_stable']} (found in {s['found_in']} runs); first that also walked "
+            f">= 1 m: {s['median_first_walker_1m']} ({s['walker_found_in']})"
         )
     return 0
 
