@@ -22,6 +22,8 @@ print(f"mean over trials: dx {m['dx_m']:.2f} m, |dy| {m['abs_dy_m']:.2f} m, "
 PY
 echo "== a quick training (steady-state GA, EXP-05, FF4) -> $OUT/train"
 $M train --experiment EXP-05 --preset quick --seed 100 --out "$OUT/train" --force
+echo "== the best genome it found, walking (the thesis's fitness functions reward a dive)"
+$M walk --genome "$OUT/train/best.json" --trials 1 --seconds 10 --seed 1 --json > "$OUT/train_walk.json"
 echo "== its report"
 if [ ${#video[@]} -eq 0 ]; then $M report "$OUT/train" --no-video; else $M report "$OUT/train"; fi
 echo "open $OUT/train/report.html and $OUT/walk.mp4"

@@ -306,7 +306,7 @@ def cmd_experiments(args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------ train / resume
 PRESETS = {
-    "quick": {"population": 16, "generations": 5, "trials": 2, "seconds": 8.0},
+    "quick": {"population": 24, "generations": 10, "trials": 2, "seconds": 10.0},
     "thesis": {"population": 100, "generations": 80, "trials": 3, "seconds": 35.0},
 }
 
