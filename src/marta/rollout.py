@@ -19,6 +19,8 @@ from marta.sim import RobotState, Simulator
 
 _WAIST = np.array(robot.joint_indices(robot.WAIST_JOINTS), dtype=np.intp)
 _CHEST = robot.IMU_INDEX["chest"]
+#: Every trial reports all fitness functions, the thesis's four first.
+_FITNESS_ORDER = (*THESIS_FITNESS, *(f for f in FITNESS if f not in THESIS_FITNESS))
 
 
 def trial_seed(run_seed: int, genome_id: int, trial: int) -> int:
@@ -125,14 +127,13 @@ def run_trial(
     d = sim.reference_xy() - sim.ref_start
     dx, dy = float(d[0]), float(d[1])
     summary = EpisodeSummary(dx_m=dx, dy_m=dy, time_s=time_s, fell=fell, duration_s=seconds)
-    names = (*THESIS_FITNESS, *(f for f in FITNESS if f not in THESIS_FITNESS))
     return TrialResult(
         seed=int(seed),
         dx_m=dx,
         dy_m=dy,
         time_s=time_s,
         fell=bool(fell),
-        fitness={f: float(FITNESS[f](summary)) for f in names},
+        fitness={f: float(FITNESS[f](summary)) for f in _FITNESS_ORDER},
         perturbation=sim.perturbation.to_dict(),
         status="diverged" if sim.diverged else "ok",
         error=sim.diverged,
