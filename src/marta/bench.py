@@ -50,6 +50,20 @@ BENCH_GENOME: dict[str, float] = {
     "O_knP": -0.075,
     "t2_knP": 0.0,
 }
+#: The same controller on a robot standing still: every gait amplitude zero, the offsets at
+#: the `home` posture. Its physics is the raw workload's (the robot at home), so the ratio
+#: to raw isolates what the controller, sensors and checks cost per control step.
+STANDING_GENOME: dict[str, float] = {
+    "T": 0.8,
+    "D_plus": 0.0,
+    "A_plvP": 0.0,
+    "O_plvP": 0.12,
+    "A_plvR": 0.0,
+    "t2_plvR": 0.0,
+    "C_knP": 0.0,
+    "O_knP": -0.25,
+    "t2_knP": 0.0,
+}
 BENCH_EXPERIMENT = "EXP-05"
 #: The thesis protocol (§6.4.1): initial population + generations × children.
 THESIS_GENOMES = 100 + 80 * 80
@@ -232,8 +246,9 @@ def hot_path(seconds: float, repeats: int) -> dict:
     targets = logged.log["targets"]
     samples: dict[str, dict[str, list[float]]] = {
         k: {"wall": [], "cpu": []}
-        for k in ("raw", "sim_step", "closed_loop", "replay", "replay_own")
+        for k in ("raw", "sim_step", "closed_loop", "closed_loop_standing", "replay", "replay_own")
     }
+    standing = genome_from_dict(STANDING_GENOME)
     niter: dict[str, float] = {}
 
     def add(name: str, clock: _Clock, steps: int) -> None:
@@ -249,6 +264,10 @@ def hot_path(seconds: float, repeats: int) -> dict:
         if fell:
             raise RuntimeError("the bench genome fell: the closed-loop figure would be wrong")
         add("closed_loop", c, n)
+        c, n, fell = closed_loop_rate(exp, standing, sim, seconds, seed)
+        if fell:
+            raise RuntimeError("the standing genome fell: the closed-loop figure would be wrong")
+        add("closed_loop_standing", c, n)
         c, n = replay_rate(sim, targets, seed)
         add("replay", c, n)
         c, n = replay_rate(sim, targets, seed, own=True)
@@ -286,6 +305,8 @@ def hot_path(seconds: float, repeats: int) -> dict:
         "replay_steps_per_cpu_s": best["replay"]["cpu"],
         "replay_own_steps_per_cpu_s": best["replay_own"]["cpu"],
         "closed_loop_ratio": ratio("closed_loop", "raw"),
+        "closed_loop_standing_steps_per_s": best["closed_loop_standing"]["wall"],
+        "closed_loop_ratio_standing": ratio("closed_loop_standing", "raw"),
         "closed_loop_ratio_wall": ratio("closed_loop", "raw", "wall"),
         "closed_loop_ratio_median": median_ratio("closed_loop", "raw"),
         "closed_loop_ratio_same_trajectory": ratio("closed_loop", "replay"),
