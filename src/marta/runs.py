@@ -22,10 +22,8 @@ import hashlib
 import io
 import json
 import math
-import os
 import platform
 import shutil
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -34,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from marta import __version__
+from marta.atomic import atomic_write_json, atomic_write_text
 from marta.control.tfs import GENE_NAMES, LOWER, UPPER, genome_to_dict
 from marta.errors import MartaInputError
 from marta.evaluators import EvalResult, EvalSpec, Evaluator
@@ -57,32 +56,7 @@ HISTORY_COLUMNS = (
 _NON_RESULT_KEYS = ("workers", "backend", "ray_address", "generations", "versions", "created")
 
 
-# ------------------------------------------------------------------ atomic I/O
-def atomic_write_text(path: Path | str, text: str) -> None:
-    """Write a file so that readers see the old or the new content, never a mix."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    dfd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
-
-
-def atomic_write_json(path: Path | str, obj: object) -> None:
-    """Atomically write strict JSON (no NaN)."""
-    atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
-
-
+# ------------------------------------------------------------------ I/O
 def _csv_text(header: list[str], rows: list[list]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")

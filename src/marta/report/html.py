@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from marta.atomic import atomic_write_text
 from marta.errors import MartaInputError
 from marta.report import plots
 
@@ -469,13 +470,6 @@ def _evaluations_section(run: RunData) -> str:
     )
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and a rename."""
-    partial = path.with_name(f".{path.name}.partial")
-    partial.write_text(text, encoding="utf-8")
-    os.replace(partial, path)
-
-
 # --------------------------------------------------------------------------- public
 
 
@@ -593,7 +587,7 @@ def write_report(
         f"<body><main>{''.join(sections)}</main></body></html>\n"
     )
     out = root / "report.html"
-    _atomic_write_text(out, page)
+    atomic_write_text(out, page)
     return out
 
 
@@ -702,8 +696,8 @@ def write_comparison(
         for lab, r in zip(labels, runs, strict=True)
     ]
     paths = {"md": out / "compare.md", "json": out / "compare.json", "png": out / "compare.png"}
-    _atomic_write_text(paths["md"], table)
-    _atomic_write_text(paths["json"], json.dumps(rows, indent=2) + "\n")
+    atomic_write_text(paths["md"], table)
+    atomic_write_text(paths["json"], json.dumps(rows, indent=2) + "\n")
     plots.plot_run_comparison(
         list(zip(labels, (r.history for r in runs), strict=True)), paths["png"]
     )

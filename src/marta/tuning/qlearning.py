@@ -30,9 +30,9 @@ from the robot tuning module that simulates the standing robot and scores trunk 
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +40,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from marta.atomic import atomic_write_text
 from marta.errors import MartaInputError
 from marta.tuning.ziegler_nichols import PIDGains
 
@@ -229,26 +230,14 @@ class QLearningResult:
         Returns:
             The path written.
         """
-        dest = Path(path)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=dest.name, suffix=".tmp", dir=dest.parent)
-        try:
-            with os.fdopen(fd, "w", newline="") as fh:
-                w = csv.writer(fh)
-                w.writerow(["episode", "return", "best_reward", "kp", "ki", "kd"])
-                for r in self.curve:
-                    w.writerow(
-                        [
-                            r.episode,
-                            repr(r.ret),
-                            repr(r.best_reward),
-                            *map(repr, r.gains.as_tuple()),
-                        ]
-                    )
-            os.replace(tmp, dest)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(["episode", "return", "best_reward", "kp", "ki", "kd"])
+        for r in self.curve:
+            w.writerow(
+                [r.episode, repr(r.ret), repr(r.best_reward), *map(repr, r.gains.as_tuple())]
+            )
+        dest = atomic_write_text(path, buf.getvalue())
         return dest
 
 

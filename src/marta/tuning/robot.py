@@ -42,11 +42,9 @@ kd [s]; the thesis's gains are per 50 ms V-REP step (see `marta.control.waist`).
 from __future__ import annotations
 
 import contextlib
-import json
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime
@@ -56,6 +54,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from marta import robot
+from marta.atomic import atomic_write_json
 from marta.control.decoupled import ControllerConfig
 from marta.control.pid import PID
 from marta.control.waist import (
@@ -555,30 +554,8 @@ def _qlearning(
     )
     if curve_path is not None:
         written = res.save_curve_csv(curve_path)
-        _umask_mode(written)
         out["curve_csv"] = str(written)
     return out
-
-
-def _umask_mode(path: str | os.PathLike[str]) -> None:
-    # mkstemp creates files 0600; give them the mode a plain open() would (0666 & ~umask).
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)
-
-
-def _write_json_atomic(path: Path, obj: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(obj, fh, indent=2)
-            fh.write("\n")
-        _umask_mode(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def tune(
@@ -662,6 +639,6 @@ def tune(
             "provenance": provenance,
             "result": {k: v for k, v in result.items() if k != "curve"},
         }
-        _write_json_atomic(out_path, doc)
+        atomic_write_json(out_path, doc)
         result["out"] = str(out_path)
     return result
