@@ -38,6 +38,29 @@ def _history(d: Path, drop_wall: bool = True) -> list[dict]:
     return rows
 
 
+def _tiny_train(out: Path, *args: str) -> int:
+    """One serial generation of 4 genomes, 1 trial x 1 s."""
+    return main(
+        [
+            "train",
+            *args,
+            "--population",
+            "4",
+            "--generations",
+            "1",
+            "--trials",
+            "1",
+            "--seconds",
+            "1",
+            "--backend",
+            "serial",
+            "--quiet",
+            "--out",
+            str(out),
+        ]
+    )
+
+
 def _train(out: Path, *extra: str) -> int:
     return main(["train", *ARGS, "--out", str(out), *extra])
 
@@ -205,60 +228,14 @@ def test_resume_of_non_run_dir(tmp_path, capsys):
 )
 def test_every_experiment_trains_one_tiny_generation(name, tmp_path):
     out = tmp_path / name
-    assert (
-        main(
-            [
-                "train",
-                "--experiment",
-                name,
-                "--population",
-                "4",
-                "--generations",
-                "1",
-                "--trials",
-                "1",
-                "--seconds",
-                "1",
-                "--backend",
-                "serial",
-                "--quiet",
-                "--out",
-                str(out),
-            ]
-        )
-        == 0
-    )
+    assert _tiny_train(out, "--experiment", name) == 0
     assert len(_history(out)) == 2
 
 
 @pytest.mark.parametrize("ff", ["FF1", "FF2", "FF3", "FF4", "FF5"])
 def test_fitness_option(ff, tmp_path):
     out = tmp_path / ff
-    assert (
-        main(
-            [
-                "train",
-                "--experiment",
-                "EXP-05",
-                "--fitness",
-                ff,
-                "--population",
-                "4",
-                "--generations",
-                "1",
-                "--trials",
-                "1",
-                "--seconds",
-                "1",
-                "--backend",
-                "serial",
-                "--quiet",
-                "--out",
-                str(out),
-            ]
-        )
-        == 0
-    )
+    assert _tiny_train(out, "--experiment", "EXP-05", "--fitness", ff) == 0
     assert json.loads((out / "best.json").read_text())["fitness_name"] == ff
 
 

@@ -424,14 +424,3 @@ def _read_rows(path: Path, n: int) -> list[list[str]]:
     if len(rows) < n:
         raise MartaInputError(f"{path} has {len(rows)} rows, the checkpoint expects {n}")
     return rows[:n]
-
-
-def read_history(path: Path | str) -> list[dict[str, float]]:
-    """history.csv as a list of dicts of floats."""
-    with open(Path(path) / "history.csv", newline="") as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
-
-
-def gene_bounds() -> dict[str, tuple[float, float]]:
-    """Table 6 bounds by gene name."""
-    return {n: (float(lo), float(hi)) for n, lo, hi in zip(GENE_NAMES, LOWER, UPPER, strict=True)}

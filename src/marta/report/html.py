@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from marta.atomic import atomic_write_text
+from marta.control.tfs import GENES
 from marta.errors import MartaInputError
 from marta.report import plots
 
@@ -36,19 +37,6 @@ __all__ = [
     "write_report",
 ]
 
-# Table 6 of the thesis (DESIGN.md §3), used until `marta.control.tfs.GENES` exists; the
-# report must not depend on the controller being importable.
-_FALLBACK_GENES: tuple[tuple[str, float, float, str], ...] = (
-    ("T", 0.1, 2.0, "s"),
-    ("D_plus", -0.7, 0.7, "rad"),
-    ("A_plvP", -0.7, 0.7, "rad"),
-    ("O_plvP", -0.7, 0.7, "rad"),
-    ("A_plvR", -0.7, 0.7, "rad"),
-    ("t2_plvR", -1.0, 1.0, "s"),
-    ("C_knP", -1.0, 1.0, "rad"),
-    ("O_knP", -1.0, 0.026, "rad"),
-    ("t2_knP", -1.0, 1.0, "s"),
-)
 
 #: Columns of the comparison table: (JSON key, markdown header).
 COMPARE_COLUMNS: tuple[tuple[str, str], ...] = (
@@ -75,15 +63,9 @@ _LINKED_FILES = (
 def gene_bounds() -> list[tuple[str, float, float, str]]:
     """Return ``(name, lower, upper, unit)`` per gene, in genome order.
 
-    Taken from ``marta.control.tfs.GENES`` when that module is importable, else from the
-    thesis' Table 6 (DESIGN.md §3).
+    Table 6's bounds come from ``marta.control.tfs.GENES``, the one place they are spelled.
     """
-    try:
-        from marta.control.tfs import GENES  # type: ignore[attr-defined]
-
-        return [(str(g.name), float(g.lower), float(g.upper), str(g.unit)) for g in GENES]
-    except (ImportError, AttributeError, TypeError):
-        return list(_FALLBACK_GENES)
+    return [(g.name, float(g.lower), float(g.upper), g.unit) for g in GENES]
 
 
 @dataclass
