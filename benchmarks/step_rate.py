@@ -1,19 +1,21 @@
-"""Raw physics vs Simulator.step (trivial controller) vs the EXP-05 closed loop, as ratios.
+"""Raw physics vs Simulator.step vs the EXP-05 closed loop of each workload, as ratios.
 
     .venv/bin/python benchmarks/step_rate.py [--seconds 15] [--repeats 7]
 
-The four loops run alternately (so load from other processes hits them alike) and the best
-of the repetitions is kept. Rates are physics steps per second of CPU time of this thread
-(wall-clock rates are printed beside them): on a shared machine CPU time leaves out the time
-other processes held the core.
+The loops run alternately (so load from other processes hits them alike) and the best of the
+repetitions is kept. Rates are physics steps per second of CPU time of this thread: on a
+shared machine CPU time leaves out the time other processes held the core.
 
 * raw: mj_step(nstep=5) at `home` with constant ctrl, no Python per control step;
 * sim.step: Simulator.step(home targets) (sensors, checks), i.e. a trivial controller;
-* closed loop: rollout.run_trial with the EXP-05 controller on marta.bench.BENCH_GENOME,
-  which stays up (checked);
-* replay: mj_step(nstep=5) replaying the closed loop's own targets: the physics of exactly
-  that trajectory, which costs more than standing still at home because the moving targets
-  make MuJoCo's solver iterate more.
+* per workload (`marta.bench.WORKLOADS`): closed = rollout.run_trial with the EXP-05
+  controller; replay = mj_step(nstep=5) replaying the closed loop's own targets, the physics
+  of exactly that trajectory without the controller; replay_own = the same with the
+  Simulator's stepping (sensors evaluated only in the last physics step of a period).
+
+"standing" (clean sensors) has the raw loop's physics; "stepping" and "standing_noisy" carry
+EXP-05's perturbations, whose moving targets make MuJoCo's solver iterate more, so their
+physics alone is slower than raw: compare their closed loop with their own replay.
 """
 
 import argparse
@@ -27,26 +29,37 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     a = ap.parse_args()
     r = hot_path(a.seconds, a.repeats)
-    print(f"{'loop':12s} {'steps/CPU-s':>12s} {'steps/s wall':>13s} {'/ raw':>7s}")
     raw = r["raw_steps_per_cpu_s"]
-    for name, key in (
-        ("raw", "raw"),
-        ("sim.step", "sim_step"),
-        ("closed loop", "closed_loop"),
-        ("replay", "replay"),
-    ):
-        cpu = r[f"{key}_steps_per_cpu_s"]
-        print(f"{name:12s} {cpu:12.0f} {r[f'{key}_steps_per_s']:13.0f} {cpu / raw:7.3f}")
-    print(f"Simulator.step / raw            = {r['sim_step_ratio']:.3f}")
-    print(f"closed loop / raw               = {r['closed_loop_ratio']:.3f}")
-    print(f"closed loop / replay (same run) = {r['closed_loop_ratio_same_trajectory']:.3f}")
     print(
-        f"Python per control step         = {r['python_us_per_control_step']:.1f} us "
-        f"({100 * r['python_fraction_of_physics']:.1f} % of its physics, "
-        f"{r['physics_us_per_control_step']:.1f} us)"
+        f"raw      {raw:8.0f} steps/CPU-s, Newton iterations/step "
+        f"{r['solver_iterations_per_step']['raw']:.2f}"
     )
-    it = r["solver_iterations_per_step"]
-    print(f"solver iterations / step: raw {it['raw']:.2f}, closed loop {it['closed_loop']:.2f}")
+    print(
+        f"sim.step {r['sim_step_steps_per_cpu_s']:8.0f} steps/CPU-s, / raw "
+        f"{r['sim_step_ratio']:.3f}"
+    )
+    head = (
+        "workload",
+        "closed",
+        "replay",
+        "closed/raw",
+        "replay/raw",
+        "closed/replay",
+        "python us",
+        "python %",
+        "iter/step",
+    )
+    print(("{:15s}" + " {:>13s}" * (len(head) - 1)).format(*head))
+    for name, w in r["workloads"].items():
+        print(
+            f"{name:15s} {w['closed_loop_steps_per_cpu_s']:13.0f} "
+            f"{w['replay_steps_per_cpu_s']:13.0f} {w['ratio_to_raw']:13.3f} "
+            f"{w['physics_ratio_to_raw']:13.3f} {w['ratio_same_trajectory']:13.3f} "
+            f"{w['python_us_per_control_step']:13.1f} "
+            f"{100 * w['python_fraction_of_physics']:13.1f} "
+            f"{w['solver_iterations_per_step']:13.2f}"
+        )
+    print(f"closed_loop_ratio (standing, / raw) = {r['closed_loop_ratio']:.3f}")
 
 
 if __name__ == "__main__":

@@ -15,11 +15,19 @@ import numpy as np
 import pytest
 
 from marta import robot
-from marta.bench import BENCH_GENOME, run_bench
+from marta.bench import (
+    BENCH_GENOME,
+    STANDING_GENOME,
+    WORKLOADS,
+    _home,
+    _solver_iterations,
+    _workload,
+    run_bench,
+)
 from marta.control.decoupled import _DST, _SIGN, _SRC
 from marta.control.tfs import genome_from_dict
 from marta.experiments import get_experiment
-from marta.rollout import make_controller, run_trial
+from marta.rollout import make_controller, run_trial, trial_seed
 from marta.sim import (
     ENCODER_RESOLUTION_RAD,
     ROBUST_PERTURBATION,
@@ -51,11 +59,18 @@ def test_run_bench_quick_reports_positive_figures(bench):
         "closed_loop_ratio",
         "raw_steps_per_cpu_s",
         "closed_loop_steps_per_cpu_s",
-        "closed_loop_ratio_same_trajectory",
+        "closed_loop_physics_ratio",
         "python_fraction_of_physics",
+        "stepping_steps_per_s",
+        "stepping_ratio_same_trajectory",
+        "stepping_ratio_to_raw",
+        "stepping_physics_ratio_to_raw",
     ):
         assert _positive(bench[k]), k
     assert bench["fell"] is False
+    assert set(bench["workloads"]) == set(WORKLOADS)
+    for w in bench["workloads"].values():
+        assert _positive(w["ratio_same_trajectory"]) and _positive(w["solver_iterations_per_step"])
     backends = ["process", "ray"] if HAS_RAY else ["process"]
     for b in backends:
         assert set(bench["evals_per_s"][b]) == {"1", "2"}
@@ -77,8 +92,29 @@ def test_run_bench_quick_reports_positive_figures(bench):
     assert bench["versions"]["mujoco"] == mujoco.__version__
 
 
-def test_bench_genome_is_inside_table6():
+def test_bench_genomes_are_inside_table6():
     genome_from_dict(BENCH_GENOME)  # raises if out of bounds
+    genome_from_dict(STANDING_GENOME)
+
+
+def test_headline_workload_has_the_raw_physics():
+    """`closed_loop_ratio` compares like with like: the standing robot with clean sensors
+    asks MuJoCo's solver for what the idle scene does, the stepping one for far more."""
+    raw = Simulator()
+    _home(raw)
+    n = 300
+    idle = _solver_iterations(raw, n, None)
+    iters = {}
+    for name in WORKLOADS:
+        exp, genome, sim = _workload(name)
+        seed = trial_seed(1, 0, 0)
+        r = run_trial(exp, genome, seed, n * sim.config.ctrl_dt, sim=sim, log=True)
+        assert not r.fell, name
+        sim.reset(seed)
+        iters[name] = _solver_iterations(sim, n, r.log["targets"])
+    assert iters["standing"] == pytest.approx(idle, rel=0.15)
+    assert iters["stepping"] > 1.5 * idle
+    assert iters["standing_noisy"] > 1.5 * idle  # IMU noise moves the waist PIDs
 
 
 # ------------------------------------------------------------------ hot path

@@ -6,13 +6,23 @@ side, because the machines this runs on are shared and noisy:
 * raw ``mj_step`` steps/s of the scene at ``home`` (``mj_step(nstep)`` per control period,
   constant ``ctrl``, no Python per physics step): the physics limit;
 * closed-loop steps/s: `rollout.run_trial` with the EXP-05 controller (waist PID on three
-  axes + TFS) on `BENCH_GENOME`, a low-amplitude swaying genome that stays up (checked every
-  repetition: a fallen robot is cheaper to simulate and would flatter the number);
-* the two are measured alternately ``repeats`` times; the headline ratio is best ÷ best
-  (the least-disturbed run of each), the median of the paired ratios is reported beside it;
+  axes + TFS + ankle strategy, every part of it run every control step) on
+  `STANDING_GENOME` with clean sensors, a robot that stands at home, so that its physics is
+  the raw figure's own (checked: its targets replayed run at raw speed). Their ratio,
+  ``closed_loop_ratio``, is what the controller, sensors and checks cost;
+* the same for a stepping genome (`BENCH_GENOME`) under EXP-05's perturbations, against raw
+  ``mj_step`` replaying its own trajectory (``stepping_ratio_same_trajectory``) and against
+  the idle robot (``stepping_ratio_to_raw``). A moving robot's contacts need ~2.3 Newton
+  iterations per physics step against ~1 standing still, so its physics alone runs at ~0.88
+  of the idle figure (``stepping_physics_ratio_to_raw``): that comparison mixes two physics
+  workloads and no controller could bring it to 1. Every robot is checked to stay up on
+  every repetition (a fallen robot is cheaper to simulate and would flatter the numbers);
+* the loops are measured alternately ``repeats`` times; a ratio is best ÷ best (the
+  least-disturbed run of each) from per-thread CPU time, the median of the paired ratios is
+  reported beside it;
 * evaluations/s with 1..N workers on the process pool and on Ray, on one fixed batch (the
-  bench genome under different genome ids, so every genome gets its own seeded trial and all
-  cost the same), and the scaling efficiency evals/s(N) / (N · evals/s(1));
+  stepping genome under different genome ids, so every genome gets its own seeded trial and
+  all cost the same), and the scaling efficiency evals/s(N) / (N · evals/s(1));
 * the projected wall time of the thesis protocol (100 + 80·80 genomes × 3 trials × 35 s).
 """
 
@@ -34,7 +44,7 @@ from marta.control.tfs import GENE_NAMES, LOWER, UPPER, genome_from_dict
 from marta.evaluators import EvalSpec, Evaluator, ProcessEvaluator
 from marta.experiments import Experiment, get_experiment
 from marta.rollout import run_trial, trial_seed
-from marta.sim import Simulator
+from marta.sim import PerturbationConfig, Simulator
 
 #: EXP-05 genome used for the closed-loop numbers: a slow (T = 0.8 s) low-amplitude sway of
 #: hips, knees and arms inside Table 6 bounds that stays up for 35 s under the EXP-05
@@ -51,8 +61,9 @@ BENCH_GENOME: dict[str, float] = {
     "t2_knP": 0.0,
 }
 #: The same controller on a robot standing still: every gait amplitude zero, the offsets at
-#: the `home` posture. Its physics is the raw workload's (the robot at home), so the ratio
-#: to raw isolates what the controller, sensors and checks cost per control step.
+#: the `home` posture. With clean sensors its physics is the raw workload's (the robot at
+#: home), so the ratio to raw isolates what the controller, sensors and checks cost per
+#: control step: their Python runs the same code whatever the genome's values.
 STANDING_GENOME: dict[str, float] = {
     "T": 0.8,
     "D_plus": 0.0,
@@ -216,13 +227,36 @@ def closed_loop_rate(
     return c, round(r.sim_seconds / sim.config.sim_dt), bool(r.fell)
 
 
-def hot_path(seconds: float, repeats: int) -> dict:
-    """Raw physics, `Simulator.step`, the closed loop and its replay, measured alternately.
+#: The hot-path workloads: (genome, whether the experiment's perturbations are on).
+#: "standing" is the headline: the EXP-05 controller on a robot standing at home with clean
+#: sensors, so its physics is the raw figure's own (its replay runs at raw speed, ~1.0 Newton
+#: iterations per step) and closed ÷ raw is what the controller, sensors and checks cost.
+#: "stepping" and "standing_noisy" carry the EXP-05 perturbations (0.2° IMU noise makes the
+#: waist PIDs move every step): their physics is dearer than the idle robot's, so each is also
+#: compared with raw ``mj_step`` replaying its own trajectory.
+WORKLOADS: dict[str, tuple[dict[str, float], bool]] = {
+    "standing": (STANDING_GENOME, False),
+    "stepping": (BENCH_GENOME, True),
+    "standing_noisy": (STANDING_GENOME, True),
+}
 
-    Five loops: raw (``mj_step(nstep)`` at home, constant ctrl), sim_step (`Simulator.step`
-    with constant targets), closed_loop (`run_trial`, EXP-05, bench genome), replay (its
-    targets replayed with plain ``mj_step(nstep)``) and replay_own (replayed with the
-    Simulator's own stepping, which skips sensor evaluation where nobody reads it).
+
+def _workload(name: str) -> tuple[Experiment, np.ndarray, Simulator]:
+    genome, perturbed = WORKLOADS[name]
+    exp = get_experiment(BENCH_EXPERIMENT)
+    if not perturbed:
+        exp = replace(exp, perturbation=PerturbationConfig())
+    return exp, genome_from_dict(genome), Simulator(exp.sim_config())
+
+
+def hot_path(seconds: float, repeats: int) -> dict:
+    """Raw physics, `Simulator.step` and the closed loop of each workload, alternately.
+
+    Loops: raw (``mj_step(nstep)`` at home, constant ctrl), sim_step (`Simulator.step` with
+    constant targets) and, for each of `WORKLOADS`, closed (`run_trial` with the EXP-05
+    controller), replay (its targets replayed with plain ``mj_step(nstep)``: the same physics
+    without the controller) and replay_own (replayed with the Simulator's own stepping, which
+    skips sensor evaluation where nobody reads it: the physics the closed loop itself runs).
 
     Args:
         seconds: Simulated time per measurement [s].
@@ -230,54 +264,41 @@ def hot_path(seconds: float, repeats: int) -> dict:
 
     Returns:
         Best rates [physics steps/s] by wall and by CPU time, the cost ratios (from CPU
-        time, best ÷ best; wall-time ratios and per-repetition medians beside them) and the
-        solver iterations per step of the raw and the closed-loop workloads.
+        time, best ÷ best; wall-time ratios and per-repetition medians beside them), the
+        Python µs per control step and the solver iterations per step of each workload.
+        ``closed_loop_*`` keys are the "standing" workload's, ``stepping_*`` the other's.
 
     Raises:
-        RuntimeError: The bench genome fell (the closed-loop number would be meaningless).
+        RuntimeError: A workload's robot fell (its closed-loop number would be meaningless).
     """
-    exp = get_experiment(BENCH_EXPERIMENT)
-    sim = Simulator(exp.sim_config())
-    genome = genome_from_dict(BENCH_GENOME)
     seed = trial_seed(1, 0, 0)
-    logged = run_trial(exp, genome, seed, seconds, sim=sim, log=True)
-    if logged.fell:
-        raise RuntimeError("the bench genome fell: the closed-loop figure would be wrong")
-    targets = logged.log["targets"]
-    samples: dict[str, dict[str, list[float]]] = {
-        k: {"wall": [], "cpu": []}
-        for k in ("raw", "sim_step", "closed_loop", "closed_loop_standing", "replay", "replay_own")
-    }
-    standing = genome_from_dict(STANDING_GENOME)
-    niter: dict[str, float] = {}
+    loads = {}
+    for name in WORKLOADS:
+        exp, genome, sim = _workload(name)
+        logged = run_trial(exp, genome, seed, seconds, sim=sim, log=True)
+        if logged.fell:
+            raise RuntimeError(f"the {name} bench genome fell: its figures would be wrong")
+        loads[name] = (exp, genome, sim, logged.log["targets"])
+    raw_sim = loads["standing"][2]
+    keys = ["raw", "sim_step"] + [
+        f"{w}_{k}" for w in WORKLOADS for k in ("closed", "replay", "replay_own")
+    ]
+    samples: dict[str, dict[str, list[float]]] = {k: {"wall": [], "cpu": []} for k in keys}
 
     def add(name: str, clock: _Clock, steps: int) -> None:
         samples[name]["wall"].append(steps / clock.wall)
         samples[name]["cpu"].append(steps / max(clock.cpu, 1e-9))
 
     for i in range(repeats):
-        c, n = raw_step_rate(sim, seconds)
-        add("raw", c, n)
-        c, n = sim_step_rate(sim, seconds, seed=i)
-        add("sim_step", c, n)
-        c, n, fell = closed_loop_rate(exp, genome, sim, seconds, seed)
-        if fell:
-            raise RuntimeError("the bench genome fell: the closed-loop figure would be wrong")
-        add("closed_loop", c, n)
-        c, n, fell = closed_loop_rate(exp, standing, sim, seconds, seed)
-        if fell:
-            raise RuntimeError("the standing genome fell: the closed-loop figure would be wrong")
-        add("closed_loop_standing", c, n)
-        c, n = replay_rate(sim, targets, seed)
-        add("replay", c, n)
-        c, n = replay_rate(sim, targets, seed, own=True)
-        add("replay_own", c, n)
-    # The workloads differ: a robot standing still at home lets the solver stop after ~1
-    # iteration; the controller's moving targets need ~2 (so its physics costs ~12 % more).
-    _home(sim)
-    niter["raw"] = _solver_iterations(sim, len(targets), None)
-    sim.reset(seed)
-    niter["closed_loop"] = _solver_iterations(sim, len(targets), targets)
+        add("raw", *raw_step_rate(raw_sim, seconds))
+        add("sim_step", *sim_step_rate(raw_sim, seconds, seed=i))
+        for name, (exp, genome, sim, targets) in loads.items():
+            c, n, fell = closed_loop_rate(exp, genome, sim, seconds, seed)
+            if fell:
+                raise RuntimeError(f"the {name} bench genome fell: its figures would be wrong")
+            add(f"{name}_closed", c, n)
+            add(f"{name}_replay", *replay_rate(sim, targets, seed))
+            add(f"{name}_replay_own", *replay_rate(sim, targets, seed, own=True))
 
     best = {k: {t: max(v[t]) for t in v} for k, v in samples.items()}
 
@@ -289,35 +310,58 @@ def hot_path(seconds: float, repeats: int) -> dict:
             x / y for x, y in zip(samples[a]["cpu"], samples[b]["cpu"], strict=True)
         )
 
-    # Python's cost: the closed loop minus the physics it runs (the Simulator's own stepping).
-    python_us = 1e6 * (1.0 / best["closed_loop"]["cpu"] - 1.0 / best["replay_own"]["cpu"])
-    physics_us = 1e6 / best["replay_own"]["cpu"]
-    per_ctrl = sim.config.substeps
+    # Outside the timed loops: mean Newton iterations per physics step (the physics workload).
+    _home(raw_sim)
+    niter = {"raw": _solver_iterations(raw_sim, len(loads["standing"][3]), None)}
+    per_ctrl = raw_sim.config.substeps
+    workloads = {}
+    for name, (_, _, sim, targets) in loads.items():
+        sim.reset(seed)
+        niter[name] = _solver_iterations(sim, len(targets), targets)
+        closed, own = best[f"{name}_closed"]["cpu"], best[f"{name}_replay_own"]["cpu"]
+        # Python's cost: the closed loop minus the physics it runs (the same stepping).
+        python_us = 1e6 * (1.0 / closed - 1.0 / own)
+        workloads[name] = {
+            "genome": dict(zip(GENE_NAMES, WORKLOADS[name][0].values(), strict=True)),
+            "perturbed": WORKLOADS[name][1],
+            "closed_loop_steps_per_s": best[f"{name}_closed"]["wall"],
+            "closed_loop_steps_per_cpu_s": closed,
+            "replay_steps_per_cpu_s": best[f"{name}_replay"]["cpu"],
+            "replay_own_steps_per_cpu_s": own,
+            "ratio_to_raw": ratio(f"{name}_closed", "raw"),
+            "ratio_to_raw_median": median_ratio(f"{name}_closed", "raw"),
+            "ratio_same_trajectory": ratio(f"{name}_closed", f"{name}_replay"),
+            "ratio_same_trajectory_median": median_ratio(f"{name}_closed", f"{name}_replay"),
+            "physics_ratio_to_raw": ratio(f"{name}_replay", "raw"),
+            "python_us_per_control_step": python_us * per_ctrl,
+            "physics_us_per_control_step": 1e6 / own * per_ctrl,
+            "python_fraction_of_physics": python_us * own / 1e6,
+            "solver_iterations_per_step": niter[name],
+        }
+    head, step = workloads["standing"], workloads["stepping"]
     return {
         "raw_steps_per_s": best["raw"]["wall"],
-        "closed_loop_steps_per_s": best["closed_loop"]["wall"],
-        "sim_step_steps_per_s": best["sim_step"]["wall"],
-        "replay_steps_per_s": best["replay"]["wall"],
-        "replay_own_steps_per_s": best["replay_own"]["wall"],
         "raw_steps_per_cpu_s": best["raw"]["cpu"],
-        "closed_loop_steps_per_cpu_s": best["closed_loop"]["cpu"],
+        "closed_loop_steps_per_s": head["closed_loop_steps_per_s"],
+        "closed_loop_steps_per_cpu_s": head["closed_loop_steps_per_cpu_s"],
+        "closed_loop_ratio": head["ratio_to_raw"],
+        "closed_loop_ratio_wall": ratio("standing_closed", "raw", "wall"),
+        "closed_loop_ratio_median": head["ratio_to_raw_median"],
+        "closed_loop_physics_ratio": head["physics_ratio_to_raw"],
+        "python_us_per_control_step": head["python_us_per_control_step"],
+        "physics_us_per_control_step": head["physics_us_per_control_step"],
+        "python_fraction_of_physics": head["python_fraction_of_physics"],
+        "stepping_steps_per_s": step["closed_loop_steps_per_s"],
+        "stepping_steps_per_cpu_s": step["closed_loop_steps_per_cpu_s"],
+        "stepping_ratio_same_trajectory": step["ratio_same_trajectory"],
+        "stepping_ratio_to_raw": step["ratio_to_raw"],
+        "stepping_physics_ratio_to_raw": step["physics_ratio_to_raw"],
+        "stepping_python_fraction_of_physics": step["python_fraction_of_physics"],
+        "sim_step_steps_per_s": best["sim_step"]["wall"],
         "sim_step_steps_per_cpu_s": best["sim_step"]["cpu"],
-        "replay_steps_per_cpu_s": best["replay"]["cpu"],
-        "replay_own_steps_per_cpu_s": best["replay_own"]["cpu"],
-        "closed_loop_ratio": ratio("closed_loop", "raw"),
-        "closed_loop_standing_steps_per_s": best["closed_loop_standing"]["wall"],
-        "closed_loop_ratio_standing": ratio("closed_loop_standing", "raw"),
-        "closed_loop_ratio_wall": ratio("closed_loop", "raw", "wall"),
-        "closed_loop_ratio_median": median_ratio("closed_loop", "raw"),
-        "closed_loop_ratio_same_trajectory": ratio("closed_loop", "replay"),
-        "closed_loop_ratio_same_trajectory_median": median_ratio("closed_loop", "replay"),
-        "closed_loop_ratio_own_physics": ratio("closed_loop", "replay_own"),
         "sim_step_ratio": ratio("sim_step", "raw"),
-        "replay_ratio": ratio("replay", "raw"),
-        "sensor_skip_gain": ratio("replay_own", "replay"),
-        "python_us_per_control_step": python_us * per_ctrl,
-        "physics_us_per_control_step": physics_us * per_ctrl,
-        "python_fraction_of_physics": python_us / physics_us,
+        "sensor_skip_gain": ratio("stepping_replay_own", "stepping_replay"),
+        "workloads": workloads,
         "solver_iterations_per_step": niter,
         "hot_path_samples": samples,
         "seconds_per_sample": seconds,
@@ -553,8 +597,8 @@ def thesis_projection(closed_loop_steps_per_s: float, efficiency: dict, fraction
         "note": "no_early_stop: every trial runs its 35 s (upper bound); early_stop: trials "
         "end at the fall, with the mean fraction up of random genomes (GA generation 0; "
         "evolved populations stay up longer, so a real run lies between the two). The "
-        "closed-loop rate is that of a standing robot; multiply by the mean time_s / 35 of "
-        "a finished run's evaluations.csv for its own figure.",
+        "closed-loop rate is that of the stepping bench genome; multiply by the mean "
+        "time_s / 35 of a finished run's evaluations.csv for its own figure.",
     }
 
 
@@ -612,10 +656,11 @@ def run_bench(
     _log(f"hot path ({sz['repeats']} x {sz['hot_seconds']:g} s, alternating)")
     hp = hot_path(sz["hot_seconds"], sz["repeats"])
     _log(
-        f"raw {hp['raw_steps_per_cpu_s']:.0f}, closed loop "
-        f"{hp['closed_loop_steps_per_cpu_s']:.0f}, replay {hp['replay_steps_per_cpu_s']:.0f} "
-        f"steps/CPU-s; closed/raw {hp['closed_loop_ratio']:.3f}, closed/replay "
-        f"{hp['closed_loop_ratio_same_trajectory']:.3f}"
+        f"raw {hp['raw_steps_per_cpu_s']:.0f}, closed loop (standing) "
+        f"{hp['closed_loop_steps_per_cpu_s']:.0f} steps/CPU-s, ratio "
+        f"{hp['closed_loop_ratio']:.3f}; "
+        f"stepping / its replay {hp['stepping_ratio_same_trajectory']:.3f}, / raw "
+        f"{hp['stepping_ratio_to_raw']:.3f}"
     )
     sc = scaling(names, n_max, bool(quick))
     _log(f"early stop sample ({sz['early_stop_genomes']} random genomes)")
@@ -625,7 +670,6 @@ def run_bench(
     out = {
         "quick": bool(quick),
         "experiment": BENCH_EXPERIMENT,
-        "genome": dict(zip(GENE_NAMES, genome_from_dict(BENCH_GENOME).tolist(), strict=True)),
         **hp,
         "evals_per_s": {b: r["evals_per_s"] for b, r in sc.items() if "evals_per_s" in r},
         "scaling_efficiency": eff,
@@ -633,7 +677,7 @@ def run_bench(
         "cpu_efficiency": {b: r["cpu_efficiency"] for b, r in sc.items() if "cpu_efficiency" in r},
         "scaling": sc,
         "eval_spec": {"trials": 1, "seconds": sz["eval_seconds"]},
-        "projected_thesis": thesis_projection(hp["closed_loop_steps_per_cpu_s"], proc_eff, frac),
+        "projected_thesis": thesis_projection(hp["stepping_steps_per_cpu_s"], proc_eff, frac),
         "machine": {**m0, "loadavg_end": machine()["loadavg_1_5_15"]},
         "versions": _versions(),
     }

@@ -623,11 +623,10 @@ class _ImuEuler:
     ``arctan2`` writes the whole contiguous (n, 3) output (a strided output costs it twice as
     much): its pitch column gets atan2(0, 1) = 0, which ``arcsin`` then overwrites.
 
-    Measured cost of keeping them (benchmarks/profile_hot_path.py): on AVX-512 CPUs numpy's
-    SVML ``arctan2``/``arcsin`` make the *next* ``mj_step`` ~4 % slower (+7-9 µs per control
-    period, whatever the array size), presumably the core's AVX-512 frequency licence;
-    ``math.atan2``/``math.asin`` would avoid that but change the last bit of ~10 % of the
-    angles on those CPUs, i.e. the results.
+    Measured cost of keeping them (the closed loop timed alternately with each version, on
+    this project's AVX-512 machine): ``math.atan2``/``math.asin`` ran 0-6 % faster in
+    repeated runs, within the machine's noise, and change the last bit of ~10 % of the
+    angles on AVX-512 CPUs (numpy's SVML kernels), i.e. the results; not worth it.
 
     Args:
         quat: Unit quaternions (w, x, y, z), shape (n, 4) (a view that is refreshed in place).
