@@ -76,3 +76,14 @@ def test_bad_backend(spec):
         ProcessEvaluator(spec, workers=0)
     with pytest.raises(MartaInputError, match="FF9"):
         EvalSpec.make(get_experiment("EXP-05"), "FF9", 1, 1.0, 0)
+
+
+def test_stratified_experiment_spreads_each_genomes_trials():
+    spec = EvalSpec.make(get_experiment("ROBUST-S"), "FF5", trials=4, seconds=0.05, run_seed=3)
+    g = np.tile(np.array([0.8, 0.0, 0.0, 0.12, 0.0, 0.0, 0.0, -0.25, 0.0]), (2, 1))
+    res = SerialEvaluator(spec).evaluate([5, 6], g)
+    for r in res:
+        f = sorted(t["perturbation"]["friction_scale"] for t in r.trials)
+        strata = [int((x - 0.7) / 0.6 * 4) for x in f]
+        assert strata == [0, 1, 2, 3]
+    assert res[0].trials[0]["perturbation"] != res[1].trials[0]["perturbation"]

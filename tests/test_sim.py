@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pytest
@@ -9,6 +11,7 @@ from marta.sim import (
     PerturbationConfig,
     SimConfig,
     Simulator,
+    Stratum,
 )
 
 
@@ -159,3 +162,48 @@ def test_reference_is_mid_ankle(sim: Simulator):
     sim.reset(0)
     feet = sim.foot_positions()
     assert np.allclose(sim.reference_xy(), feet[:, :2].mean(axis=0))
+
+
+STRATIFIED = replace(ROBUST_PERTURBATION, stratified=True)
+
+
+def test_stratified_trials_cover_every_stratum_once():
+    s = Simulator(SimConfig(perturbation=STRATIFIED))
+    n = 6
+    for genome_seed in (3, 4):
+        kf, kg = [], []
+        for i in range(n):
+            s.reset(100 + i, Stratum(i, n, genome_seed))
+            p = s.perturbation
+            kf.append(int((p.friction_scale - 0.7) / 0.6 * n))
+            kg.append(int((p.servo_gain_scale - 0.85) / 0.3 * n))
+        # a Latin hypercube: each range's n strata get exactly one trial each
+        assert sorted(kf) == list(range(n)) and sorted(kg) == list(range(n))
+        assert kf == list(range(n))  # friction stratum = trial index
+
+
+def test_stratified_draws_keep_the_rest_of_the_trial_and_the_iid_path():
+    # Same seed: the stratified trial consumes as many draws, so its joint noise is the same.
+    a = Simulator(SimConfig(perturbation=STRATIFIED))
+    b = Simulator(SimConfig(perturbation=ROBUST_PERTURBATION))
+    a.reset(9, Stratum(0, 4, 1))
+    b.reset(9)
+    assert np.array_equal(a.data.qpos[7:], b.data.qpos[7:])
+    assert a.perturbation.friction_scale < 0.85  # stratum 0 of 4 of [0.7, 1.3]
+    # Without a stratum, or with stratification off, trials are drawn independently as before.
+    a.reset(9)
+    b.reset(9, Stratum(0, 4, 1))
+    assert a.perturbation == b.perturbation
+
+
+def test_stratified_is_left_out_of_old_configs():
+    assert "stratified" not in ROBUST_PERTURBATION.to_dict()
+    assert PerturbationConfig.from_dict(STRATIFIED.to_dict()) == STRATIFIED
+    assert PerturbationConfig.from_dict(ROBUST_PERTURBATION.to_dict()) == ROBUST_PERTURBATION
+
+
+def test_bad_stratum():
+    with pytest.raises(MartaInputError, match="stratum index 4"):
+        Stratum(4, 4, 0)
+    with pytest.raises(MartaInputError, match="stratified"):
+        PerturbationConfig(stratified="yes")

@@ -216,7 +216,7 @@ def cmd_walk(args: argparse.Namespace) -> int:
     import numpy as np
 
     from marta.control.tfs import genome_to_dict
-    from marta.rollout import run_trial, save_log, trial_seed
+    from marta.rollout import run_trial, save_log, trial_seed, trial_stratum
     from marta.sim import Simulator
 
     genome, exp = _resolve_gait(args)
@@ -225,7 +225,15 @@ def cmd_walk(args: argparse.Namespace) -> int:
     first_log = None
     for i in range(args.trials):
         seed = trial_seed(args.seed, 0, i)
-        r = run_trial(exp, genome, seed, args.seconds, sim=sim, log=(i == 0 and bool(args.video)))
+        r = run_trial(
+            exp,
+            genome,
+            seed,
+            args.seconds,
+            sim=sim,
+            log=(i == 0 and bool(args.video)),
+            stratum=trial_stratum(args.seed, 0, i, args.trials),
+        )
         if r.log is not None:
             first_log = r.log
         d = r.to_dict()

@@ -25,7 +25,7 @@ import numpy as np
 from marta.errors import MartaInputError
 from marta.experiments import Experiment, experiment_from_dict
 from marta.fitness import fitness_of
-from marta.rollout import run_trial, trial_seed
+from marta.rollout import run_trial, trial_seed, trial_stratum
 from marta.sim import Simulator
 
 #: Fault injection for tests: "crash:<genome_id>[,<genome_id>]" kills the worker process when
@@ -127,7 +127,9 @@ def evaluate_genome(
     g = np.asarray(genome, dtype=np.float64)
     trials = []
     for i in range(spec.trials):
-        r = run_trial(exp, g, trial_seed(spec.run_seed, genome_id, i), spec.seconds, sim=sim)
+        seed = trial_seed(spec.run_seed, genome_id, i)
+        stratum = trial_stratum(spec.run_seed, genome_id, i, spec.trials)
+        r = run_trial(exp, g, seed, spec.seconds, sim=sim, stratum=stratum)
         trials.append(r.to_dict())
         if r.status != "ok":
             return EvalResult(genome_id, math.nan, trials, "diverged", r.error, attempt)

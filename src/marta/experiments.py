@@ -233,6 +233,30 @@ EXPERIMENTS: dict[str, Experiment] = {
             # after 2.2 s and 2/10 randomised trials fell right there; 8 cycles: 10/10.
             ramp_cycles=8,
         ),
+        _arm(
+            "ROBUST-S",
+            "ours: ROBUST with each genome's trials spread over the friction x servo-gain box "
+            "(Latin hypercube)",
+            _ALL_PID,
+            fitness="FF5",
+            perturbation=replace(ROBUST_PERTURBATION, stratified=True),
+            thesis="beyond the thesis",
+            ramp_cycles=8,
+        ),
+        _arm(
+            "ROBUST-W",
+            "ours: ROBUST-S over a wider box: friction x0.5-1.5, servo stiffness x0.7-1.35",
+            _ALL_PID,
+            fitness="FF5",
+            perturbation=replace(
+                ROBUST_PERTURBATION,
+                friction_range=(0.5, 1.5),
+                servo_gain_range=(0.7, 1.35),
+                stratified=True,
+            ),
+            thesis="beyond the thesis",
+            ramp_cycles=8,
+        ),
     )
 }
 

@@ -15,7 +15,7 @@ from marta import robot
 from marta.control.decoupled import ControllerConfig, DecoupledController
 from marta.experiments import Experiment
 from marta.fitness import FITNESS, THESIS_FITNESS, EpisodeSummary
-from marta.sim import RobotState, Simulator
+from marta.sim import RobotState, Simulator, Stratum
 
 _WAIST = np.array(robot.joint_indices(robot.WAIST_JOINTS), dtype=np.intp)
 _CHEST = robot.IMU_INDEX["chest"]
@@ -27,6 +27,15 @@ def trial_seed(run_seed: int, genome_id: int, trial: int) -> int:
     """The perturbation seed of one trial, a pure function of its coordinates."""
     ss = np.random.SeedSequence([int(run_seed) & 0xFFFFFFFF, int(genome_id), int(trial)])
     return int(ss.generate_state(1, dtype=np.uint32)[0])
+
+
+def trial_stratum(run_seed: int, genome_id: int, trial: int, trials: int) -> Stratum:
+    """The place of trial `trial` of `trials` among one genome's trials (`sim.Stratum`).
+
+    Its permutation seed is trial 0's seed, so it is the same for all of a genome's trials
+    and, like `trial_seed`, a pure function of the coordinates.
+    """
+    return Stratum(int(trial), int(trials), trial_seed(run_seed, genome_id, 0))
 
 
 @dataclass
@@ -83,6 +92,7 @@ def run_trial(
     sim: Simulator | None = None,
     log: bool = False,
     push: tuple[float, tuple[float, float, float], float] | None = None,
+    stratum: Stratum | None = None,
 ) -> TrialResult:
     """Run one trial of `experiment` with `genome`, stopping the moment the robot falls.
 
@@ -95,6 +105,8 @@ def run_trial(
             one is built when None.
         log: Record the time series (`TrialResult.log`).
         push: Optional (start time [s], force [N], duration [s]) applied at the chest.
+        stratum: The trial's place among its genome's trials (used when the experiment's
+            perturbations are stratified; see `trial_stratum`).
 
     Returns:
         The trial's figures.
@@ -103,7 +115,7 @@ def run_trial(
     if sim is None:
         sim = Simulator(experiment.sim_config())
     ctrl = make_controller(experiment.controller, genome, sim)
-    state = sim.reset(seed)
+    state = sim.reset(seed, stratum)
     ctrl.reset(state)
     n = round(seconds / sim.config.ctrl_dt)
     push_step = -1 if push is None else round(push[0] / sim.config.ctrl_dt)

@@ -99,16 +99,26 @@ class PerturbationConfig:
         friction_range: Uniform range of the scale applied to every geom's sliding friction.
         servo_gain_range: Uniform range of the scale applied to every servo's stiffness kp.
         imu_noise_deg: Std. dev. of white noise on each IMU angle reading [deg].
+        stratified: Spread a genome's trials over the friction and servo-gain ranges (a Latin
+            hypercube: with n trials each range is cut into n equal strata, and every stratum
+            of each gets exactly one trial) instead of drawing them independently, so that
+            every genome meets the corners of the box. Needs the trial's place among its
+            genome's trials (see `Stratum`); without it a trial is drawn independently.
     """
 
     joint_noise_rad: float = 0.0
     friction_range: tuple[float, float] = (1.0, 1.0)
     servo_gain_range: tuple[float, float] = (1.0, 1.0)
     imu_noise_deg: float = 0.0
+    stratified: bool = False
 
     def __post_init__(self) -> None:
         _check_range("perturbation.joint_noise_rad", self.joint_noise_rad, 0.0, 0.5)
         _check_range("perturbation.imu_noise_deg", self.imu_noise_deg, 0.0, 20.0)
+        if not isinstance(self.stratified, bool):
+            raise MartaInputError(
+                f"perturbation.stratified = {self.stratified!r} must be true or false"
+            )
         for name, (lo, hi), (amin, amax) in (
             ("perturbation.friction_range", self.friction_range, (0.05, 5.0)),
             ("perturbation.servo_gain_range", self.servo_gain_range, (0.1, 5.0)),
@@ -117,8 +127,15 @@ class PerturbationConfig:
             _check_range(name + "[1]", hi, lo, amax)
 
     def to_dict(self) -> dict:
-        """JSON-able form (tuples become lists)."""
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        """JSON-able form (tuples become lists).
+
+        ``stratified`` appears only when on, so the configs (and config hashes) of runs made
+        before it existed are unchanged.
+        """
+        d = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        if not self.stratified:
+            del d["stratified"]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> PerturbationConfig:
@@ -140,6 +157,31 @@ ROBUST_PERTURBATION = PerturbationConfig(
     servo_gain_range=(0.85, 1.15),
     imu_noise_deg=0.5,
 )
+
+
+@dataclass(frozen=True)
+class Stratum:
+    """A trial's place among its genome's trials, for stratified perturbations.
+
+    Attributes:
+        index: The trial's index, 0 <= index < count.
+        count: Number of trials of the genome.
+        seed: Seed shared by all the genome's trials: it draws the permutation that pairs
+            friction strata with servo-gain strata.
+    """
+
+    index: int
+    count: int
+    seed: int
+
+    def __post_init__(self) -> None:
+        if not (0 <= self.index < self.count):
+            raise MartaInputError(f"stratum index {self.index} is outside [0, {self.count})")
+
+    def strata(self) -> tuple[int, int]:
+        """(friction stratum, servo-gain stratum) of this trial."""
+        perm = np.random.default_rng(self.seed).permutation(self.count)
+        return self.index, int(perm[self.index])
 
 
 @dataclass(frozen=True)
@@ -346,11 +388,17 @@ class Simulator:
         self.fallen = False
 
     # ------------------------------------------------------------------ reset
-    def reset(self, seed: int | np.random.Generator = 0) -> RobotState:
+    def reset(
+        self, seed: int | np.random.Generator = 0, stratum: Stratum | None = None
+    ) -> RobotState:
         """Put the robot at `home` and draw this trial's perturbations.
 
         Args:
             seed: Seed or generator for the perturbations and the IMU noise of this trial.
+            stratum: The trial's place among its genome's trials; with
+                ``perturbation.stratified`` its friction and servo gain are drawn inside
+                its strata (the same number of draws from ``seed``, so the rest of the
+                trial's randomness is unchanged).
 
         Returns:
             The state at t = 0.
@@ -364,8 +412,17 @@ class Simulator:
         self._noise_next = self._noise_avail = 0
         pc = self.config.perturbation
         # Fixed draw order keeps trials reproducible whatever is zero.
-        friction = float(rng.uniform(*pc.friction_range))
-        gain = float(rng.uniform(*pc.servo_gain_range))
+        if pc.stratified and stratum is not None:
+            # Two standard uniforms, as the independent draws below consume, placed inside
+            # the trial's strata: (k + U) / n of each range.
+            (lo_f, hi_f), (lo_g, hi_g) = pc.friction_range, pc.servo_gain_range
+            kf, kg = stratum.strata()
+            n = stratum.count
+            friction = lo_f + (hi_f - lo_f) * (kf + float(rng.random())) / n
+            gain = lo_g + (hi_g - lo_g) * (kg + float(rng.random())) / n
+        else:
+            friction = float(rng.uniform(*pc.friction_range))
+            gain = float(rng.uniform(*pc.servo_gain_range))
         noise = rng.normal(0.0, 1.0, robot.DOF) * pc.joint_noise_rad
         self.perturbation = Perturbation(pc.joint_noise_rad, friction, gain, pc.imu_noise_deg)
         self._imu_sigma = math.radians(pc.imu_noise_deg)
