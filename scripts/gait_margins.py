@@ -3,7 +3,8 @@
 Each row runs ``--trials`` seeded 35 s trials (``rollout.trial_seed(--seed, 0, i)``, as
 `marta walk --seed` does) of every gait under the experiment's perturbations with one factor
 pushed beyond its training range (servo stiffness, friction, joint noise), or with another
-damping-ramp length. Every gait meets the same trials.
+damping-ramp length. Every gait meets the same trials. ``--rows cells`` instead narrows the
+friction and servo ranges to six cells of the training box (its corners and edges).
 
     python scripts/gait_margins.py src/marta/data/best_gait.json other.json \
         --experiment ROBUST --seed 1000 --out results/robust/margins.json
@@ -39,6 +40,18 @@ ROWS: tuple[tuple[str, dict, int | None], ...] = (
     ("ramp 16 cycles", {}, 16),
 )
 
+#: Cells of ROBUST's box: friction x servo stiffness ranges narrowed to one corner or edge.
+CELLS: tuple[tuple[str, dict, int | None], ...] = tuple(
+    (
+        f"friction {f[0]}-{f[1]}, kp {g[0]}-{g[1]}",
+        {"friction_range": f, "servo_gain_range": g},
+        None,
+    )
+    for f in ((0.7, 0.75), (1.0, 1.0), (1.25, 1.3))
+    for g in ((0.85, 0.9), (1.1, 1.15))
+)
+ROW_SETS = {"margins": ROWS, "cells": CELLS}
+
 
 def variant(exp: Experiment, overrides: dict, ramp: int | None) -> Experiment:
     """The experiment with one factor changed."""
@@ -56,12 +69,13 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=10)
     ap.add_argument("--seconds", type=float, default=35.0)
     ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--rows", choices=sorted(ROW_SETS), default="margins")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
     base = get_experiment(a.experiment)
     genomes = {str(p): load_genome(p) for p in a.gaits}
     table = []
-    for label, overrides, ramp in ROWS:
+    for label, overrides, ramp in ROW_SETS[a.rows]:
         exp = variant(base, overrides, ramp)
         sim = Simulator(exp.sim_config())
         row = {"row": label}
@@ -85,6 +99,7 @@ def main() -> None:
         {
             "command": " ".join(sys.argv),
             "experiment": a.experiment,
+            "rows_set": a.rows,
             "gaits": list(genomes),
             "trials": a.trials,
             "seconds": a.seconds,
