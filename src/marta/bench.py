@@ -40,7 +40,7 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from marta.control.tfs import GENE_NAMES, LOWER, UPPER, genome_from_dict
+from marta.control.tfs import LOWER, UPPER, genome_from_dict
 from marta.evaluators import EvalSpec, Evaluator, ProcessEvaluator
 from marta.experiments import Experiment, get_experiment
 from marta.rollout import run_trial, trial_seed
@@ -322,7 +322,7 @@ def hot_path(seconds: float, repeats: int) -> dict:
         # Python's cost: the closed loop minus the physics it runs (the same stepping).
         python_us = 1e6 * (1.0 / closed - 1.0 / own)
         workloads[name] = {
-            "genome": dict(zip(GENE_NAMES, WORKLOADS[name][0].values(), strict=True)),
+            "genome": dict(WORKLOADS[name][0]),
             "perturbed": WORKLOADS[name][1],
             "closed_loop_steps_per_s": best[f"{name}_closed"]["wall"],
             "closed_loop_steps_per_cpu_s": closed,
