@@ -45,8 +45,20 @@ JOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(JOINTS)}
 #: IMU sites, in the order of `RobotState.imu_*` rows.
 IMUS: tuple[str, ...] = ("chest", "pelvis", "left_foot", "right_foot")
 IMU_INDEX: dict[str, int] = {name: i for i, name in enumerate(IMUS)}
-#: FlexiForce pads under each sole.
-FOOT_FORCE_SENSORS_PER_FOOT: int = 7
+#: The chest IMU angle (column of `RobotState.imu_rpy`: roll 0, pitch 1, yaw 2) and gyro axis
+#: that each waist DOF turns: the waist PID measures the trunk about its own joint axis.
+WAIST_IMU_AXIS: dict[str, int] = {"waist_roll": 0, "waist_pitch": 1, "waist_yaw": 2}
+#: The FlexiForce pads under each sole, in `RobotState.foot_force` column order.
+FOOT_PADS: tuple[str, ...] = (
+    "heel_in",
+    "heel_out",
+    "mid_in",
+    "mid_out",
+    "ball_in",
+    "ball_out",
+    "toe",
+)
+FOOT_FORCE_SENSORS_PER_FOOT: int = len(FOOT_PADS)
 FOOT_FORCE_RANGE_N: float = 445.0
 
 #: Whole-robot facts (thesis Table 5).

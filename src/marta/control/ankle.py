@@ -27,7 +27,7 @@ import numpy as np
 
 from marta import robot
 from marta.errors import MartaInputError
-from marta.sim import RobotState
+from marta.types import RobotState
 
 STRATEGIES = ("ANK-01", "ANK-02", "ANK-03")
 

@@ -34,7 +34,7 @@ from marta import robot
 from marta.control.ankle import AnkleConfig, AnkleController
 from marta.control.tfs import ANGLE_INDEX, TFSGenerator
 from marta.control.waist import WaistConfig, WaistController
-from marta.sim import RobotState, StateReads
+from marta.types import RobotState, StateReads
 
 _J = robot.JOINT_INDEX
 _A = ANGLE_INDEX

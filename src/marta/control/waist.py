@@ -18,7 +18,7 @@ import numpy as np
 from marta import robot
 from marta.control.pid import PID
 from marta.errors import MartaInputError
-from marta.sim import RobotState
+from marta.types import RobotState
 
 MODES = ("fixed", "P", "PID")
 
@@ -55,9 +55,6 @@ TABLE7_GAINS: dict[str, tuple[float, float, float]] = {
 THESIS_QLEARNING_PITCH = from_discrete(THESIS_QLEARNING_PITCH_PRINTED)
 #: First-order filter on the derivative term [s].
 DERIVATIVE_TAU_S = 0.02
-
-# chest IMU column measured by each waist DOF (roll, pitch, yaw) and the gyro axis of its rate.
-_AXIS = {"waist_roll": 0, "waist_pitch": 1, "waist_yaw": 2}
 
 
 @dataclass(frozen=True)
@@ -141,7 +138,7 @@ class WaistController:
                 float(ctrl_high[idx]) - h,
                 tau=DERIVATIVE_TAU_S,
             )
-            self._loops.append((idx, _AXIS[j], h, pid))
+            self._loops.append((idx, robot.WAIST_IMU_AXIS[j], h, pid))
         self._yaw0 = 0.0
 
     @property

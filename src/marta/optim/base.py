@@ -324,6 +324,11 @@ class Optimizer(abc.ABC):
         """Why the optimizer is done, e.g. ``{"generations": 80}``; empty while running."""
 
     @property
+    def planned_evaluations(self) -> int:
+        """Genomes this optimizer asks for before `stop` says so (its budget)."""
+        raise NotImplementedError
+
+    @property
     def result(self) -> OptimizerResult:
         """Best genome and fitness seen so far, with the evaluation and generation counts."""
         return OptimizerResult(

@@ -155,6 +155,11 @@ class CMAES(Optimizer):
         """Current overall step size in normalised coordinates."""
         return float(self._es.sigma)
 
+    @property
+    def planned_evaluations(self) -> int:
+        """Popsize x generations."""
+        return int(self._es.popsize) * self._generations
+
     def stop(self) -> dict[str, object]:
         """``{"generations": G}`` when the budget is spent, plus cma's if ``early_stop``."""
         reasons: dict[str, object] = {}

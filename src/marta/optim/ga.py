@@ -275,6 +275,11 @@ class GeneticAlgorithm(Optimizer):
         }
 
     @property
+    def planned_evaluations(self) -> int:
+        """Initial population + generations x children (thesis §6.4.1: 100 + 80 x 80)."""
+        return self._pop_size + self._generations * self._n_children
+
+    @property
     def n_children(self) -> int:
         """Children bred (and evaluated) per generation after the first."""
         return self._n_children

@@ -1,7 +1,7 @@
 """The Ray backend: one actor per CPU, each with its own Simulator, on one machine or many.
 
 `RayEvaluator` gives the same results as the process pool for the same seeds: an actor runs
-exactly `evaluators.evaluate_genome` and trial seeds come from (run seed, genome id, trial),
+exactly `evaluation.base.evaluate_genome` and trial seeds come from (run seed, genome id, trial),
 never from the actor or the node.
 
 Scheduling is pull-based: each actor has at most one genome in flight and gets the next one
@@ -10,7 +10,7 @@ the load, and an actor that dies takes only its own genome with it.
 
 Faults mirror `ProcessEvaluator`: a dead actor is restarted by Ray (``max_restarts=-1``) and
 the genome it was running is re-run once with ``attempt=2`` (our own resubmission, not Ray's
-``max_task_retries``, so that the fault injection's "crash-once" sees the second attempt); a
+``max_task_retries``, so that a `FaultPlan` crash_once sees the second attempt); a
 genome that kills its actor twice is marked ``crashed``. A Python error inside an evaluation
 is the genome's fault and is marked ``crashed`` straight away.
 
@@ -24,22 +24,24 @@ import logging
 import math
 import os
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 
 from marta.errors import MartaInputError
-from marta.evaluators import (
-    FAULT_ENV,
+from marta.evaluation.base import (
     EvalResult,
     EvalSpec,
     Evaluator,
-    _evaluate_with_retry,
-    _worker_sim,
+    FaultPlan,
+    Progress,
     evaluate_genome,
+    evaluate_with_retry,
     fill_failures,
+    register_backend,
+    worker_simulator,
 )
 
 INSTALL_HINT = "install the ray extra: pip install 'marta[ray]'"
@@ -135,7 +137,7 @@ class _EvalWorker:
     """
 
     def __init__(self, spec: EvalSpec):
-        _worker_sim(spec)
+        worker_simulator(spec)
 
     def node_id(self) -> str:
         """The Ray node this actor runs on."""
@@ -148,12 +150,17 @@ class _EvalWorker:
         return os.getpid()
 
     def evaluate(
-        self, spec: EvalSpec, genome_id: int, genome: list[float], attempt: int
+        self,
+        spec: EvalSpec,
+        genome_id: int,
+        genome: list[float],
+        attempt: int,
+        faults: FaultPlan | None,
     ) -> EvalResult:
         """All trials of one genome; `attempt` 2 is the re-run after a dead actor."""
         if attempt == 1:
-            return _evaluate_with_retry(spec, genome_id, genome)
-        r = evaluate_genome(spec, genome_id, genome, attempt)
+            return evaluate_with_retry(spec, genome_id, genome, faults)
+        r = evaluate_genome(spec, genome_id, genome, attempt, faults)
         r.attempts = attempt
         return r
 
@@ -181,9 +188,10 @@ class RayEvaluator(Evaluator):
         spec: EvalSpec,
         workers: int | None = None,
         address: str | None = None,
-        progress: Callable[[int], None] | None = None,
+        progress: Progress | None = None,
+        faults: FaultPlan | None = None,
     ):
-        super().__init__(spec, progress)
+        super().__init__(spec, progress, faults)
         ray = import_ray()
         self._ray = ray
         if workers is not None and int(workers) < 1:
@@ -215,14 +223,8 @@ class RayEvaluator(Evaluator):
                 f"workers = {n} is more than the {cpus} CPU(s) of the Ray cluster"
             )
         self.workers = n
-        # The fault-injection variable must reach the actors even on a cluster started
-        # before it was set (workers inherit the raylet's environment, not the driver's);
-        # "" means "no fault", so a stale value in the raylet's environment is overridden too.
-        env = {FAULT_ENV: os.environ.get(FAULT_ENV, "")}
         actor_cls = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=0)(_EvalWorker)
-        self._actors = [
-            actor_cls.options(runtime_env={"env_vars": env}).remote(spec) for _ in range(n)
-        ]
+        self._actors = [actor_cls.remote(spec) for _ in range(n)]
         try:
             self._nodes = ray.get(
                 [a.node_id.remote() for a in self._actors], timeout=ACTOR_START_TIMEOUT_S
@@ -262,7 +264,7 @@ class RayEvaluator(Evaluator):
             while pending and idle:
                 k, attempt = pending.popleft()
                 actor = idle.pop()
-                ref = actor.evaluate.remote(spec_ref, ids[k], gl[k], attempt)
+                ref = actor.evaluate.remote(spec_ref, ids[k], gl[k], attempt, self.faults)
                 inflight[ref] = (k, attempt, actor)
             if not inflight and not recovering:
                 raise RuntimeError("every Ray actor of this evaluator is gone")
@@ -318,3 +320,14 @@ class RayEvaluator(Evaluator):
         if self._owns_ray and ray.is_initialized():
             ray.shutdown()
         self._owns_ray = False
+
+
+@register_backend("ray")
+def _make(
+    spec: EvalSpec,
+    workers: int | None,
+    ray_address: str | None,
+    progress: Progress | None,
+    faults: FaultPlan | None,
+) -> Evaluator:
+    return RayEvaluator(spec, workers, ray_address, progress, faults)

@@ -28,7 +28,7 @@ import pytest
 
 from marta.cli import main
 from marta.errors import MartaInputError
-from marta.evaluators import FAULT_ENV, EvalSpec, ProcessEvaluator, make_evaluator
+from marta.evaluation import EvalSpec, FaultPlan, ProcessEvaluator, make_evaluator
 from marta.experiments import get_experiment
 
 HAS_RAY = importlib.util.find_spec("ray") is not None
@@ -98,7 +98,7 @@ def test_local_ray_train_equals_process_pool(process_run, tmp_path, capsys):
 def test_dead_actor_is_restarted_and_its_genome_rerun(monkeypatch):
     import ray
 
-    from marta.ray_backend import RayEvaluator, local_ray
+    from marta.evaluation.ray import RayEvaluator, local_ray
 
     ids, genomes = _batch()
     with ProcessEvaluator(_spec(), 2) as pe:
@@ -109,16 +109,14 @@ def test_dead_actor_is_restarted_and_its_genome_rerun(monkeypatch):
         assert [r.__dict__ for r in same] == [r.__dict__ for r in clean]
 
         # crash-once: the actor dies, is restarted, the genome's second attempt succeeds
-        monkeypatch.setenv(FAULT_ENV, "crash-once:2,4")
-        with RayEvaluator(_spec(), 2) as ev:
+        with RayEvaluator(_spec(), 2, faults=FaultPlan(crash_once=frozenset({2, 4}))) as ev:
             once = ev.evaluate(ids, genomes)
         for k, r in enumerate(once):
             assert r.status == "ok" and r.fitness == clean[k].fitness
             assert r.attempts == (2 if k in (2, 4) else 1)  # only the culprits were re-run
 
         # crash: the genome kills its actor twice and is marked crashed, the rest carry on
-        monkeypatch.setenv(FAULT_ENV, "crash:3")
-        with RayEvaluator(_spec(), 2) as ev:
+        with RayEvaluator(_spec(), 2, faults=FaultPlan(crash=frozenset({3}))) as ev:
             res = ev.evaluate(ids, genomes)
             again = ev.evaluate(ids[:2], genomes[:2])  # the restarted actors still work
         assert res[3].status == "crashed" and res[3].attempts == 2
@@ -220,7 +218,7 @@ def two_node_cluster():
 def test_two_node_cluster_train_equals_process_pool(two_node_cluster, process_run, tmp_path):
     import ray
 
-    from marta.ray_backend import RayEvaluator
+    from marta.evaluation.ray import RayEvaluator
 
     with RayEvaluator(_spec(), 2, address=two_node_cluster) as ev:
         assert len(set(ev.worker_nodes())) == 2  # one actor on each node

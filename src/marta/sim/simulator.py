@@ -1,36 +1,42 @@
-"""Simulator: owns MjModel/MjData. ``reset(seed)`` / ``step(targets)`` -> `RobotState`.
+"""The Simulator: owns MjModel/MjData. ``reset(seed)`` / ``step(targets)`` -> `RobotState`.
 
 The Simulator is the only place that touches `mujoco.MjData`. Controllers receive a
 `RobotState` (read-only sensor arrays) and return the 25 joint targets. One `step` advances one
 control period `ctrl_dt` with ``mj_step(..., nstep - 1)`` (sensors off: nobody reads them
 there) plus one last ``mj_step`` that evaluates them, so there is no per-physics-step Python
-loop; the per-control-step Python work is a handful of in-place numpy calls (see
-benchmarks/profile_hot_path.py for where its ~10-20 µs go).
+loop. The perturbations it applies at `reset` come from `marta.sim.randomization`, the
+sensor model from `marta.sim.sensors`.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 
 from marta import robot
 from marta.errors import MartaInputError
+from marta.sim import randomization
+from marta.sim.randomization import Perturbation, PerturbationConfig, Stratum, check_range
+from marta.sim.sensors import (
+    ENCODER_RESOLUTION_RAD,
+    ENCODER_STEPS_PER_RAD,
+    ImuEuler,
+    nothing,
+    read_only,
+)
+from marta.types import RobotState, StateReads
 
-MODEL_DIR = Path(__file__).resolve().parent / "models" / "marta"
+MODEL_DIR = Path(__file__).resolve().parent.parent / "models" / "marta"
 SCENE_XML = MODEL_DIR / "scene.xml"
 ROBOT_XML = MODEL_DIR / "marta.xml"
 
-#: Encoder resolution of the Dynamixel servos: 4096 steps per revolution [rad].
-ENCODER_RESOLUTION_RAD = 2.0 * math.pi / 4096.0
-# Folded once: the per-step quantisation multiplies by exactly this double, as it always did.
-_ENCODER_STEPS_PER_RAD = 1.0 / ENCODER_RESOLUTION_RAD
 _TARGET_SHAPE = (robot.DOF,)
 _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 _AUTORESET_OFF = int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
@@ -45,164 +51,6 @@ _FATAL_WARNINGS = (
     mujoco.mjtWarning.mjWARN_CONTACTFULL,
     mujoco.mjtWarning.mjWARN_CNSTRFULL,
 )
-
-
-@dataclass(frozen=True, eq=False)
-class RobotState:
-    """What a controller may see of the robot, one control step at a time.
-
-    Arrays are read-only views that the Simulator refreshes in place every step (no per-step
-    allocation); copy them if you need to keep a value. Row order follows `marta.robot`.
-
-    Attributes:
-        t: Simulated time since reset [s], as a 0-d array.
-        q: Joint encoder angles in `robot.JOINTS` order [rad], shape (25,), quantised to the
-            servo's 4096 steps/rev unless disabled.
-        qd: Joint velocities [rad/s], shape (25,).
-        imu_rpy: Roll, pitch, yaw of each IMU in the world frame [rad] (with IMU noise),
-            shape (4, 3), rows in `robot.IMUS` order (chest, pelvis, left_foot, right_foot).
-            Pitch > 0 means the body's +x axis points below the horizon (leaning forward);
-            roll > 0 means leaning to the robot's right (its +y axis rises).
-        imu_quat: The true orientations as unit quaternions (w, x, y, z), shape (4, 4).
-        imu_gyro: Angular velocity in each IMU's frame [rad/s], shape (4, 3).
-        imu_acc: Linear acceleration in each IMU's frame [m/s²], shape (4, 3).
-        foot_force: Normal force on each FlexiForce pad [N], saturating at 445 N, shape (2, 7),
-            rows left, right; columns heel_in, heel_out, mid_in, mid_out, ball_in, ball_out, toe.
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    imu_rpy: np.ndarray
-    imu_quat: np.ndarray
-    imu_gyro: np.ndarray
-    imu_acc: np.ndarray
-    foot_force: np.ndarray
-
-    @property
-    def time(self) -> float:
-        """Simulated time since reset [s]."""
-        return float(self.t)
-
-
-def _check_range(name: str, value: float, lo: float, hi: float) -> None:
-    if not (isinstance(value, int | float) and math.isfinite(value) and lo <= value <= hi):
-        raise MartaInputError(f"{name} = {value!r} is outside [{lo:g}, {hi:g}]")
-
-
-@dataclass(frozen=True)
-class PerturbationConfig:
-    """Ranges of the seeded per-trial perturbations (each may be zero).
-
-    Attributes:
-        joint_noise_rad: Std. dev. of Gaussian noise added to every joint's initial angle [rad].
-        friction_range: Uniform range of the scale applied to every geom's sliding friction.
-        servo_gain_range: Uniform range of the scale applied to every servo's stiffness kp.
-        imu_noise_deg: Std. dev. of white noise on each IMU angle reading [deg].
-        stratified: Spread a genome's trials over the friction and servo-gain ranges (a Latin
-            hypercube: with n trials each range is cut into n equal strata, and every stratum
-            of each gets exactly one trial) instead of drawing them independently, so that
-            every genome meets the corners of the box. Needs the trial's place among its
-            genome's trials (see `Stratum`); without it a trial is drawn independently.
-    """
-
-    joint_noise_rad: float = 0.0
-    friction_range: tuple[float, float] = (1.0, 1.0)
-    servo_gain_range: tuple[float, float] = (1.0, 1.0)
-    imu_noise_deg: float = 0.0
-    stratified: bool = False
-
-    def __post_init__(self) -> None:
-        _check_range("perturbation.joint_noise_rad", self.joint_noise_rad, 0.0, 0.5)
-        _check_range("perturbation.imu_noise_deg", self.imu_noise_deg, 0.0, 20.0)
-        if not isinstance(self.stratified, bool):
-            raise MartaInputError(
-                f"perturbation.stratified = {self.stratified!r} must be true or false"
-            )
-        for name, (lo, hi), (amin, amax) in (
-            ("perturbation.friction_range", self.friction_range, (0.05, 5.0)),
-            ("perturbation.servo_gain_range", self.servo_gain_range, (0.1, 5.0)),
-        ):
-            _check_range(name + "[0]", lo, amin, amax)
-            _check_range(name + "[1]", hi, lo, amax)
-
-    def to_dict(self) -> dict:
-        """JSON-able form (tuples become lists).
-
-        ``stratified`` appears only when on, so the configs (and config hashes) of runs made
-        before it existed are unchanged.
-        """
-        d = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-        if not self.stratified:
-            del d["stratified"]
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> PerturbationConfig:
-        """Inverse of `to_dict`; unknown keys are an error."""
-        known = set(cls.__dataclass_fields__)
-        bad = set(d) - known
-        if bad:
-            raise MartaInputError(
-                f"perturbation: unknown key(s) {sorted(bad)}; allowed: {sorted(known)}"
-            )
-        kw = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
-        return cls(**kw)
-
-
-#: The training-time randomisation of the robust gait (issue "robust shipped gait").
-ROBUST_PERTURBATION = PerturbationConfig(
-    joint_noise_rad=0.02,
-    friction_range=(0.7, 1.3),
-    servo_gain_range=(0.85, 1.15),
-    imu_noise_deg=0.5,
-)
-
-
-@dataclass(frozen=True)
-class Stratum:
-    """A trial's place among its genome's trials, for stratified perturbations.
-
-    Attributes:
-        index: The trial's index, 0 <= index < count.
-        count: Number of trials of the genome.
-        seed: Seed shared by all the genome's trials: it draws the permutation that pairs
-            friction strata with servo-gain strata.
-    """
-
-    index: int
-    count: int
-    seed: int
-
-    def __post_init__(self) -> None:
-        if not (0 <= self.index < self.count):
-            raise MartaInputError(f"stratum index {self.index} is outside [0, {self.count})")
-
-    def strata(self) -> tuple[int, int]:
-        """(friction stratum, servo-gain stratum) of this trial."""
-        perm = np.random.default_rng(self.seed).permutation(self.count)
-        return self.index, int(perm[self.index])
-
-
-@dataclass(frozen=True)
-class Perturbation:
-    """The perturbation values drawn for one trial.
-
-    Attributes:
-        joint_noise_rad: Std. dev. of the initial joint noise used [rad].
-        friction_scale: Friction scale drawn for this trial [-].
-        servo_gain_scale: Servo stiffness scale drawn for this trial [-].
-        imu_noise_deg: Std. dev. of the IMU angle noise used [deg].
-    """
-
-    joint_noise_rad: float = 0.0
-    friction_scale: float = 1.0
-    servo_gain_scale: float = 1.0
-    imu_noise_deg: float = 0.0
-
-    def to_dict(self) -> dict[str, float]:
-        """JSON-able form (the `perturbation` object of `marta walk --json`)."""
-        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -222,8 +70,8 @@ class SimConfig:
     quantize_encoders: bool = True
 
     def __post_init__(self) -> None:
-        _check_range("sim_dt", self.sim_dt, 1e-4, 0.01)
-        _check_range("ctrl_dt", self.ctrl_dt, self.sim_dt, 0.1)
+        check_range("sim_dt", self.sim_dt, 1e-4, 0.01)
+        check_range("ctrl_dt", self.ctrl_dt, self.sim_dt, 0.1)
         ratio = self.ctrl_dt / self.sim_dt
         if abs(ratio - round(ratio)) > 1e-6:
             raise MartaInputError(
@@ -234,25 +82,6 @@ class SimConfig:
     def substeps(self) -> int:
         """Physics steps per control step."""
         return round(self.ctrl_dt / self.sim_dt)
-
-
-@dataclass(frozen=True)
-class StateReads:
-    """Which derived parts of `RobotState` a controller reads.
-
-    The raw sensor views (qd, imu_quat, imu_gyro, imu_acc) and t are always current; these
-    are the parts that cost work per step. Inside `Simulator.reading_only` the others are left
-    stale until it exits, so a training loop does not pay for what its controller ignores.
-
-    Attributes:
-        imu_rows: How many leading rows of imu_rpy (`robot.IMUS` order, chest first) are read.
-        joints: Whether q (the quantised encoder angles) is read.
-        foot_force: Whether foot_force is read.
-    """
-
-    imu_rows: int = len(robot.IMUS)
-    joints: bool = True
-    foot_force: bool = True
 
 
 def load_model(path: Path | str = SCENE_XML, sim_dt: float = robot.SIM_DT_S) -> mujoco.MjModel:
@@ -334,10 +163,10 @@ class Simulator:
         self._rpy = np.zeros((len(robot.IMUS), 3))
         self._force = np.zeros((2, robot.FOOT_FORCE_SENSORS_PER_FOOT))
         self._ctrl = np.zeros(robot.DOF)
-        self._euler = _ImuEuler(self._quat, self._rpy)
+        self._euler = ImuEuler(self._quat, self._rpy)
         # The per-step constants as arrays: a ufunc converts a Python float operand anew on
         # every call (~0.15 µs); the values, so the results, are the same doubles.
-        self._enc_inv = np.full(robot.DOF, _ENCODER_STEPS_PER_RAD)
+        self._enc_inv = np.full(robot.DOF, ENCODER_STEPS_PER_RAD)
         self._enc_res = np.full(robot.DOF, ENCODER_RESOLUTION_RAD)
         self._fsr_max = np.full(self._force.shape, robot.FOOT_FORCE_RANGE_N)
         # IMU noise, pre-scaled, for the next few control steps (see `_draw_noise`).
@@ -366,14 +195,14 @@ class Simulator:
         self._warn_numbers = self.data.warning.number
         self._warn_all0: list[int] = self._warn_numbers.tolist()
         self.state = RobotState(
-            t=_ro(self._t),
-            q=_ro(self._q),
-            qd=_ro(self._vel),
-            imu_rpy=_ro(self._rpy),
-            imu_quat=_ro(self._quat),
-            imu_gyro=_ro(self._gyro),
-            imu_acc=_ro(self._acc),
-            foot_force=_ro(self._force),
+            t=read_only(self._t),
+            q=read_only(self._q),
+            qd=read_only(self._vel),
+            imu_rpy=read_only(self._rpy),
+            imu_quat=read_only(self._quat),
+            imu_gyro=read_only(self._gyro),
+            imu_acc=read_only(self._acc),
+            foot_force=read_only(self._force),
         )
 
         self.perturbation = Perturbation()
@@ -411,20 +240,9 @@ class Simulator:
         self._noise_steps = 1 if rng is seed else _NOISE_BLOCK_STEPS
         self._noise_next = self._noise_avail = 0
         pc = self.config.perturbation
-        # Fixed draw order keeps trials reproducible whatever is zero.
-        if pc.stratified and stratum is not None:
-            # Two standard uniforms, as the independent draws below consume, placed inside
-            # the trial's strata: (k + U) / n of each range.
-            (lo_f, hi_f), (lo_g, hi_g) = pc.friction_range, pc.servo_gain_range
-            kf, kg = stratum.strata()
-            n = stratum.count
-            friction = lo_f + (hi_f - lo_f) * (kf + float(rng.random())) / n
-            gain = lo_g + (hi_g - lo_g) * (kg + float(rng.random())) / n
-        else:
-            friction = float(rng.uniform(*pc.friction_range))
-            gain = float(rng.uniform(*pc.servo_gain_range))
-        noise = rng.normal(0.0, 1.0, robot.DOF) * pc.joint_noise_rad
-        self.perturbation = Perturbation(pc.joint_noise_rad, friction, gain, pc.imu_noise_deg)
+        self.perturbation, noise = randomization.draw(pc, rng, robot.DOF, stratum)
+        friction = self.perturbation.friction_scale
+        gain = self.perturbation.servo_gain_scale
         self._imu_sigma = math.radians(pc.imu_noise_deg)
 
         m.geom_friction[:, 0] = self._nominal_friction * friction
@@ -478,7 +296,7 @@ class Simulator:
             raise MartaInputError("targets contain NaN or Inf")
         d = self.data
         self._ctrl_in[:] = targets
-        self._physics()
+        self.step_physics()
         if self._push_steps_left:
             self._push_steps_left -= 1
             if not self._push_steps_left:
@@ -499,8 +317,11 @@ class Simulator:
         )
         return self.state
 
-    def _physics(self) -> None:
-        """Advance the physics by one control period (the targets are already in ctrl).
+    def step_physics(self) -> None:
+        """Advance the physics alone by one control period, with the targets already in ctrl.
+
+        No sensor refresh, divergence or fall check: `step` adds those. Public for benchmarks
+        that time the physics of a trajectory apart from the rest of the loop.
 
         Sensors are read only after the period's last physics step, so their evaluation (the
         accelerometers' extra RNE pass included) is switched off for the others: ~6 % of the
@@ -576,9 +397,9 @@ class Simulator:
         if n == len(robot.IMUS):
             self._euler_read = self._euler
         elif n == 0:
-            self._euler_read = _nothing
+            self._euler_read = nothing
         else:
-            self._euler_read = _ImuEuler(self._quat[:n], self._rpy[:n])
+            self._euler_read = ImuEuler(self._quat[:n], self._rpy[:n])
         self._rpy_read = self._rpy[:n]
         self._noise_read = [row[:n] for row in self._noise_rows]
         try:
@@ -611,6 +432,65 @@ class Simulator:
         self._noise_avail = n
 
     # --------------------------------------------------------------- queries
+    def facts(self) -> dict[str, Any]:
+        """Robot facts read from the compiled model (``marta info``).
+
+        Returns:
+            dof, joints, mass_kg, height_m (top of the highest geom at `home`), foot
+            (length_m, width_m of the left sole and toe), per-actuator servo, max torque
+            [N·m], max speed [rad/s] (torque / back-EMF damping), kp [N·m/rad] and range
+            [rad], the sensors, and the physics and control periods [s].
+        """
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, self._home_key)
+        mujoco.mj_forward(m, d)
+        top = max(
+            d.geom_xpos[i, 2] + _half_height(m, d, i)
+            for i in range(m.ngeom)
+            if m.geom_bodyid[i] != 0
+        )
+        xs: list[float] = []
+        ys: list[float] = []
+        for i in range(m.ngeom):
+            if m.geom(i).name in ("left_sole", "left_toe"):
+                c, sz = d.geom_xpos[i], m.geom_size[i]
+                xs += [c[0] - sz[0], c[0] + sz[0]]
+                ys += [c[1] - sz[1], c[1] + sz[1]]
+        actuators = {}
+        for i, j in enumerate(robot.JOINTS):
+            damping = m.dof_damping[m.jnt_dofadr[m.actuator_trnid[i, 0]]]
+            actuators[j] = {
+                "servo": robot.SERVO_OF[j].name,
+                "max_torque_nm": float(m.actuator_forcerange[i, 1]),
+                "max_speed_rad_s": round(float(m.actuator_forcerange[i, 1] / damping), 3),
+                "kp_nm_per_rad": float(m.actuator_gainprm[i, 0]),
+                "range_rad": [float(x) for x in m.actuator_ctrlrange[i]],
+            }
+        n_pads = robot.FOOT_FORCE_SENSORS_PER_FOOT
+        return {
+            "dof": m.nu,
+            "joints": [m.actuator(i).name for i in range(m.nu)],
+            "mass_kg": round(float(np.sum(m.body_mass)), 4),
+            "height_m": round(float(top), 4),
+            "foot": {
+                "length_m": round(max(xs) - min(xs), 4),
+                "width_m": round(max(ys) - min(ys), 4),
+            },
+            "actuators": actuators,
+            "sensors": {
+                "imu": list(robot.IMUS),
+                "foot_force": {side: n_pads for side in robot.SIDES},
+                "joint_encoders": m.nu,
+            },
+            "sim_dt_s": float(m.opt.timestep),
+            "ctrl_dt_s": self.config.ctrl_dt,
+        }
+
+    @property
+    def home_key(self) -> int:
+        """Index of the `home` keyframe in the model."""
+        return self._home_key
+
     @property
     def time(self) -> float:
         """Simulated time since reset [s]."""
@@ -656,80 +536,16 @@ class Simulator:
         return self.data.qpos.copy()
 
 
-def _nothing() -> None:
-    pass
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.flags.writeable = False
-    return v
-
-
-class _ImuEuler:
-    """ZYX Euler angles of the IMU quaternions, written in place into a fixed buffer.
-
-    The products and sums are done on Python floats (``quat.tolist()`` once): a few hundred
-    nanoseconds instead of ~20 numpy calls on 4-element arrays, each costing ~0.5 µs of
-    dispatch. The transcendental functions stay numpy ufuncs, one call each for all IMUs:
-    numpy's SIMD ``arctan2``/``arcsin`` do not round like libm's ``math.atan2``/``math.asin``
-    in the last bit, and results must stay bit-identical to the vectorised original.
-    Every product and sum is evaluated in the original order (IEEE arithmetic is exactly
-    rounded, so the same operations give the same bits).
-
-    ``arctan2`` writes the whole contiguous (n, 3) output (a strided output costs it twice as
-    much): its pitch column gets atan2(0, 1) = 0, which ``arcsin`` then overwrites.
-
-    Measured cost of keeping them (the closed loop timed alternately with each version, on
-    this project's AVX-512 machine): ``math.atan2``/``math.asin`` ran 0-6 % faster in
-    repeated runs, within the machine's noise, and change the last bit of ~10 % of the
-    angles on AVX-512 CPUs (numpy's SVML kernels), i.e. the results; not worth it.
-
-    Args:
-        quat: Unit quaternions (w, x, y, z), shape (n, 4) (a view that is refreshed in place).
-        out: Roll, pitch, yaw [rad], C-contiguous float64 of shape (n, 3), written by each call.
-    """
-
-    __slots__ = ("_quat", "_buf", "_num", "_den", "_sin", "_out", "_out_pitch", "_pack")
-
-    def __init__(self, quat: np.ndarray, out: np.ndarray):
-        n = quat.shape[0]
-        if out.shape != (n, 3) or out.dtype != np.float64 or not out.flags.c_contiguous:
-            raise ValueError("out must be a C-contiguous float64 array of shape (n, 3)")
-        self._quat = quat
-        # [atan2 numerators (n, 3) | denominators (n, 3) | asin arguments (n)], packed by one
-        # struct call (cheaper than converting a Python list into the array).
-        self._buf = np.zeros(7 * n)
-        self._num = self._buf[: 3 * n].reshape(n, 3)
-        self._den = self._buf[3 * n : 6 * n].reshape(n, 3)
-        self._sin = self._buf[6 * n :]
-        self._out = out
-        self._out_pitch = out[:, 1]
-        self._pack = struct.Struct(f"={7 * n}d").pack_into
-
-    def __call__(self) -> None:
-        """Recompute `out` from the current quaternions."""
-        num: list[float] = []
-        den: list[float] = []
-        sin: list[float] = []
-        for w, x, y, z in self._quat.tolist():
-            # roll = atan2(2(wx + yz), 1 - 2(x² + y²)); yaw = atan2(2(wz + xy), 1 - 2(y² + z²))
-            num += ((w * x + y * z) * 2.0, 0.0, (w * z + x * y) * 2.0)
-            den += ((x * x + y * y) * -2.0 + 1.0, 1.0, (y * y + z * z) * -2.0 + 1.0)
-            # pitch = asin(2(wy - zx)), clipped as np.clip does (NaN passes through)
-            a = (w * y - z * x) * 2.0
-            sin.append(-1.0 if a < -1.0 else (1.0 if a > 1.0 else a))
-        self._pack(self._buf, 0, *num, *den, *sin)
-        np.arctan2(self._num, self._den, out=self._out)
-        np.arcsin(self._sin, out=self._out_pitch)
-
-
-def _quat_to_rpy(quat: np.ndarray, out: np.ndarray, tmp: np.ndarray | None = None) -> None:
-    """ZYX Euler angles of unit quaternions (w, x, y, z), written in place.
-
-    Args:
-        quat: Quaternions, shape (n, 4).
-        out: Roll, pitch, yaw [rad], shape (n, 3).
-        tmp: Unused (kept for callers of the former signature).
-    """
-    _ImuEuler(quat, out)()
+def _half_height(m: mujoco.MjModel, d: mujoco.MjData, i: int) -> float:
+    """Half the vertical extent of geom `i` in its current pose [m] (boxes, spheres, capsules)."""
+    t = m.geom_type[i]
+    s = m.geom_size[i]
+    if t == mujoco.mjtGeom.mjGEOM_BOX:
+        r = d.geom_xmat[i].reshape(3, 3)
+        return float(np.abs(r[2]) @ s)
+    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return float(s[0])
+    if t == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        r = d.geom_xmat[i].reshape(3, 3)
+        return float(abs(r[2, 2]) * s[1] + s[0])
+    return 0.0

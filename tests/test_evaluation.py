@@ -3,10 +3,11 @@ import pytest
 
 from marta.control.tfs import LOWER, UPPER
 from marta.errors import MartaInputError
-from marta.evaluators import (
-    FAULT_ENV,
+from marta.evaluation import (
+    BACKENDS,
     EvalResult,
     EvalSpec,
+    FaultPlan,
     ProcessEvaluator,
     SerialEvaluator,
     fill_failures,
@@ -40,10 +41,9 @@ def test_serial_equals_process_pool(spec, genomes):
     assert a[0].fitness == pytest.approx(np.mean([t["fitness"]["FF4"] for t in a[0].trials]))
 
 
-def test_worker_crash_costs_one_evaluation(spec, genomes, monkeypatch):
-    monkeypatch.setenv(FAULT_ENV, "crash:11")
+def test_worker_crash_costs_one_evaluation(spec, genomes):
     ids = list(range(10, 15))
-    with ProcessEvaluator(spec, workers=2) as ev:
+    with ProcessEvaluator(spec, workers=2, faults=FaultPlan(crash=frozenset({11}))) as ev:
         res = ev.evaluate(ids, genomes)
         assert res[1].status == "crashed" and res[1].attempts == 2
         others = [r for r in res if r.genome_id != 11]
@@ -54,11 +54,10 @@ def test_worker_crash_costs_one_evaluation(spec, genomes, monkeypatch):
         assert again[0].status == "ok"
 
 
-def test_crash_once_is_retried_to_the_same_result(spec, genomes, monkeypatch):
+def test_crash_once_is_retried_to_the_same_result(spec, genomes):
     ids = list(range(10, 15))
     ref = SerialEvaluator(spec).evaluate(ids, genomes)
-    monkeypatch.setenv(FAULT_ENV, "crash-once:12")
-    with ProcessEvaluator(spec, workers=2) as ev:
+    with ProcessEvaluator(spec, workers=2, faults=FaultPlan(crash_once=frozenset({12}))) as ev:
         res = ev.evaluate(ids, genomes)
     assert _fits(res) == _fits(ref)
     assert res[2].attempts == 2
@@ -87,3 +86,48 @@ def test_stratified_experiment_spreads_each_genomes_trials():
         strata = [int((x - 0.7) / 0.6 * 4) for x in f]
         assert strata == [0, 1, 2, 3]
     assert res[0].trials[0]["perturbation"] != res[1].trials[0]["perturbation"]
+
+
+def test_backends_register_themselves(spec):
+    assert set(BACKENDS) == {"serial", "process", "ray"}
+    with pytest.raises(MartaInputError, match="ray-address"):
+        make_evaluator(spec, "process", ray_address="10.0.0.1:6379")
+
+
+def test_workers_die_with_their_parent(tmp_path):
+    """A parent killed with SIGKILL takes its pool workers with it (PR_SET_PDEATHSIG)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = (
+        "import sys, time\n"
+        "from marta.evaluation import EvalSpec, ProcessEvaluator\n"
+        "from marta.experiments import get_experiment\n"
+        "spec = EvalSpec.make(get_experiment('EXP-05'), 'FF4', 1, 0.05, 1)\n"
+        "ev = ProcessEvaluator(spec, 2)\n"
+        "ev.evaluate([0, 1], [[0.8, 0, 0, 0.12, 0, 0, 0, -0.25, 0]] * 2)\n"
+        "print(*ev.worker_pids(), flush=True)\n"
+        "time.sleep(60)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    pids = [int(x) for x in p.stdout.readline().split()]
+    assert len(pids) == 2
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    deadline = time.monotonic() + 5.0
+    alive = pids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [pid for pid in alive if _alive(pid)]
+    assert alive == []
+
+
+def _alive(pid: int) -> bool:
+
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
