@@ -25,7 +25,7 @@ import numpy as np
 from tqdm import tqdm
 
 from marta.control.tfs import LOWER, UPPER, load_genome
-from marta.evaluators import EvalSpec, make_evaluator
+from marta.evaluation import EvalSpec, make_evaluator
 from marta.experiments import get_experiment
 
 ARMS = ("EXP-01", "EXP-02", "EXP-03", "EXP-04", "EXP-05")

@@ -24,7 +24,7 @@ import numpy as np
 
 from marta.atomic import atomic_write_json
 from marta.control.tfs import GENE_NAMES
-from marta.evaluators import EvalSpec, ProcessEvaluator
+from marta.evaluation import EvalSpec, ProcessEvaluator
 from marta.experiments import experiment_from_dict
 
 

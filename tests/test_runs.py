@@ -9,8 +9,9 @@ from pathlib import Path
 
 import pytest
 
+from marta.atomic import atomic_write_json
 from marta.cli import main
-from marta.runs import HISTORY_COLUMNS, atomic_write_json
+from marta.rundir import HISTORY_COLUMNS
 
 ARGS = [
     "--experiment",
@@ -87,10 +88,9 @@ def test_run_directory_files(reference):
     assert cfg["experiment"]["name"] == "EXP-05"
     with open(reference / "history.csv") as f:
         assert next(csv.reader(f)) == list(HISTORY_COLUMNS)
-    assert json.loads((reference / "status.json").read_text()) == {
-        "state": "complete",
-        "generation": 4,
-    }
+    status = json.loads((reference / "status.json").read_text())
+    assert status["state"] == "complete" and status["generation"] == 4
+    assert isinstance(status["pid"], int)
     best = json.loads((reference / "best.json").read_text())
     assert set(best["genome"]) == {
         "T",

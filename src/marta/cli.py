@@ -1,295 +1,174 @@
-"""The ``marta`` command (DESIGN.md §4).
+"""The ``marta`` command: parse the arguments, call the Python API (`marta.api`), print.
 
-Every command: ``--json`` prints one JSON object on stdout; progress goes to stderr; exit 0
-ok, 2 bad input (one line ``error: ...`` on stderr, no traceback), 1 internal failure.
+Every command prints a short human summary, or with ``--json`` one JSON object on stdout
+(progress always goes to stderr). Exit codes: 0 ok; 2 bad input or a fixable environment
+problem (one line ``error: ...`` on stderr, no traceback); 1 an internal failure; 130 when
+interrupted (Ctrl-C or SIGTERM), with the command that resumes.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import math
 import os
 import sys
-import time
 from pathlib import Path
+from typing import Any
 
+from marta import __version__
 from marta.errors import MartaInputError
-
-SHIPPED_GAIT = Path(__file__).resolve().parent / "data" / "best_gait.json"
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse that reports bad arguments as one-line `MartaInputError`s (exit 2)."""
 
-    def error(self, message: str) -> None:  # noqa: D102
+    def error(self, message: str) -> None:  # type: ignore[override]  # noqa: D102
         raise MartaInputError(f"{self.prog}: {message}")
 
 
-def _out(args: argparse.Namespace, obj: dict, text: str | None = None) -> None:
-    if getattr(args, "json", False) or text is None:
-        print(json.dumps(obj, indent=None if getattr(args, "json", False) else 2))
-    else:
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Help that shows every flag's default."""
+
+
+def _out(args: argparse.Namespace, obj: Any, text: str | None = None) -> None:
+    """Print `obj` as one JSON object (--json) or `text` (else a readable JSON)."""
+    d = obj.to_dict() if hasattr(obj, "to_dict") else obj
+    if getattr(args, "json", False):
+        print(json.dumps(d))
+    elif text is not None:
         print(text)
+    else:
+        print(json.dumps(d, indent=2))
 
 
-def _positive(kind: type, name: str, minimum: float = 0.0, maximum: float = math.inf):
-    def conv(s: str):
+def _number(kind: type, name: str, minimum: float = 0.0, maximum: float = math.inf) -> Any:
+    def conv(s: str) -> Any:
         try:
             v = kind(s)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"{name} must be a {kind.__name__}, got {s!r}"
+                f"{name} must be a{'n integer' if kind is int else ' number'}, got {s!r}"
             ) from None
-        if not (minimum <= v <= maximum) or (isinstance(v, float) and not math.isfinite(v)):
-            raise argparse.ArgumentTypeError(f"{name} = {s} is outside [{minimum}, {maximum}]")
+        if (isinstance(v, float) and not math.isfinite(v)) or not (minimum <= v <= maximum):
+            raise argparse.ArgumentTypeError(f"{name} = {s} is outside [{minimum:g}, {maximum:g}]")
         return v
 
     return conv
 
 
-# ------------------------------------------------------------------ info
+def _seed(s: str) -> int:
+    try:
+        v = int(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be an integer, got {s!r}") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"seed = {s} is outside [0, 2**63)")
+    return v
+
+
+def _push(args: argparse.Namespace) -> Any:
+    """The --push-* flags as an `api.Push` (None without --push-n); lone flags are errors."""
+    from marta.api import Push
+
+    if not args.push_n:
+        given = [
+            f for f, v in (("--push-at", args.push_at), ("--push-dir", args.push_dir),
+                           ("--push-duration", args.push_duration)) if v is not None
+        ]  # fmt: skip
+        if given:
+            raise MartaInputError(f"{', '.join(given)} without --push-n does nothing")
+        return None
+    return Push(
+        args.push_n,
+        args.push_dir or "+x",
+        2.0 if args.push_at is None else args.push_at,
+        args.push_duration or 0.1,
+    )
+
+
+# ------------------------------------------------------------------ commands
 def cmd_info(args: argparse.Namespace) -> int:
     """Robot facts from the model itself."""
-    import mujoco
-    import numpy as np
+    from marta.api import info
 
-    from marta import robot
-    from marta.sim import Simulator
-
-    sim = Simulator()
-    m, d = sim.model, sim.data
-    mujoco.mj_forward(m, d)
-    top = max(
-        d.geom_xpos[i, 2] + _half_height(m, d, i) for i in range(m.ngeom) if m.geom_bodyid[i] != 0
+    facts = info()
+    text = (
+        f"Marta: {facts['dof']} DOF, {facts['mass_kg']} kg, {facts['height_m']} m, feet "
+        f"{facts['foot']['length_m']} x {facts['foot']['width_m']} m, "
+        f"{len(facts['sensors']['imu'])} IMUs, {facts['sensors']['foot_force']['left']} pads "
+        f"per foot; physics {facts['sim_dt_s'] * 1000:g} ms, control "
+        f"{facts['ctrl_dt_s'] * 1000:g} ms (--json for every joint)"
     )
-    sole = [i for i in range(m.ngeom) if m.geom(i).name in ("left_sole", "left_toe")]
-    xs = []
-    ys = []
-    for i in sole:
-        c = d.geom_xpos[i]
-        s = m.geom_size[i]
-        xs += [c[0] - s[0], c[0] + s[0]]
-        ys += [c[1] - s[1], c[1] + s[1]]
-    info = {
-        "dof": m.nu,
-        "joints": [m.actuator(i).name for i in range(m.nu)],
-        "mass_kg": round(float(np.sum(m.body_mass)), 4),
-        "height_m": round(float(top), 4),
-        "foot": {"length_m": round(max(xs) - min(xs), 4), "width_m": round(max(ys) - min(ys), 4)},
-        "actuators": {
-            j: {
-                "servo": robot.SERVO_OF[j].name,
-                "max_torque_nm": float(m.actuator_forcerange[i, 1]),
-                "max_speed_rad_s": round(
-                    float(
-                        m.actuator_forcerange[i, 1]
-                        / m.dof_damping[m.jnt_dofadr[m.actuator_trnid[i, 0]]]
-                    ),
-                    3,
-                ),
-                "kp_nm_per_rad": float(m.actuator_gainprm[i, 0]),
-                "range_rad": [float(x) for x in m.actuator_ctrlrange[i]],
-            }
-            for i, j in enumerate(robot.JOINTS)
-        },
-        "sensors": {
-            "imu": list(robot.IMUS),
-            "foot_force": {
-                "left": robot.FOOT_FORCE_SENSORS_PER_FOOT,
-                "right": robot.FOOT_FORCE_SENSORS_PER_FOOT,
-            },
-            "joint_encoders": m.nu,
-        },
-        "sim_dt_s": float(m.opt.timestep),
-        "ctrl_dt_s": sim.config.ctrl_dt,
-    }
-    _out(args, info)
+    _out(args, facts, text)
     return 0
 
 
-def _half_height(m, d, i: int) -> float:
-    import mujoco
-    import numpy as np
-
-    t = m.geom_type[i]
-    s = m.geom_size[i]
-    if t == mujoco.mjtGeom.mjGEOM_BOX:
-        r = d.geom_xmat[i].reshape(3, 3)
-        return float(np.abs(r[2]) @ s)
-    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
-        return float(s[0])
-    if t == mujoco.mjtGeom.mjGEOM_CAPSULE:
-        r = d.geom_xmat[i].reshape(3, 3)
-        return float(abs(r[2, 2]) * s[1] + s[0])
-    return 0.0
-
-
-# ------------------------------------------------------------------ stand
 def cmd_stand(args: argparse.Namespace) -> int:
     """Stand at home (optionally pushed) and report the trunk's tilt."""
-    import numpy as np
+    from marta.api import stand
 
-    from marta.experiments import get_experiment
-    from marta.rollout import run_trial
-
-    exp = get_experiment("EXP-01" if args.waist == "fixed" else "EXP-05")
-    if args.gains:
-        from marta.experiments import load_gains_file
-
-        exp = exp.with_gains(load_gains_file(args.gains))
-    push = None
-    if args.push_n:
-        vec = (args.push_n, 0.0, 0.0) if args.push_dir == "x" else (0.0, args.push_n, 0.0)
-        if args.push_at >= args.seconds:
-            raise MartaInputError(
-                f"--push-at = {args.push_at} must be < --seconds = {args.seconds}"
-            )
-        push = (args.push_at, vec, 0.1)
-    r = run_trial(exp, None, args.seed, args.seconds, log=True, push=push)
-    tilt = r.log["tilt_deg"]
-    drift = float(np.hypot(r.dx_m, r.dy_m))
-    out = {
-        "fell": r.fell,
-        "seconds": r.time_s,
-        "max_trunk_tilt_deg": round(float(tilt.max()), 4),
-        "drift_m": round(drift, 5),
-        "waist": args.waist,
-        "seed": args.seed,
-    }
-    if push:
-        out["push"] = {
-            "force_n": args.push_n,
-            "dir": args.push_dir,
-            "at_s": args.push_at,
-            "duration_s": 0.1,
-        }
-    _out(args, out)
+    r = stand(
+        seconds=args.seconds, waist=args.waist, seed=args.seed, gains=args.gains, push=_push(args)
+    )
+    _out(args, r, r.summary())
     return 0
 
 
-# ------------------------------------------------------------------ trajectory
 def cmd_trajectory(args: argparse.Namespace) -> int:
-    """The open-loop TFS outputs as the thesis writes them (CSV on stdout)."""
-    from marta.control.tfs import load_genome, write_trajectory_csv
+    """The open-loop TFS outputs as the thesis writes them."""
+    from marta.control.tfs import trajectory_table, write_trajectory_csv
 
-    g = load_genome(args.genome)
-    write_trajectory_csv(g, args.seconds, sys.stdout, ctrl_dt=args.ctrl_dt)
+    gait = _gait(args.genome)
+    if args.json:
+        columns, table = trajectory_table(gait.genome, args.seconds, ctrl_dt=args.ctrl_dt)
+        _out(args, {"columns": list(columns), "rows": table.tolist()})
+    else:
+        write_trajectory_csv(gait.genome, args.seconds, sys.stdout, ctrl_dt=args.ctrl_dt)
     return 0
 
 
-# ------------------------------------------------------------------ walk
-def _resolve_gait(args: argparse.Namespace):
-    """(genome, experiment) from --genome/--experiment/--gains or the shipped gait."""
-    from marta.control.tfs import load_genome
-    from marta.experiments import get_experiment, load_gains_file
+def _gait(path: str | None) -> Any:
+    from marta.gait import load_gait
 
-    shipped = None
-    if args.genome is None:
-        if not SHIPPED_GAIT.exists():
-            raise MartaInputError("no shipped gait in this build; pass --genome FILE")
-        shipped = json.loads(SHIPPED_GAIT.read_text())
-        genome = load_genome(SHIPPED_GAIT)
-    else:
-        genome = load_genome(args.genome)
-    name = args.experiment or (shipped or {}).get("experiment") or _genome_experiment(args.genome)
-    exp = get_experiment(name or "EXP-05")
-    if shipped and not args.experiment and shipped.get("gains"):
-        exp = exp.with_gains({k: tuple(v) for k, v in shipped["gains"].items()})
-    if args.gains:
-        exp = exp.with_gains(load_gains_file(args.gains))
-    return genome, exp
-
-
-def _genome_experiment(path: str | None) -> str | None:
-    if path is None:
-        return None
-    try:
-        d = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-    return d.get("experiment") if isinstance(d, dict) and "genome" in d else None
+    return load_gait(path)
 
 
 def cmd_walk(args: argparse.Namespace) -> int:
-    """Run the gait for a few seeded, perturbed trials."""
-    import numpy as np
+    """Run a gait for seeded, perturbed trials."""
+    from marta.api import walk
 
-    from marta.control.tfs import genome_to_dict
-    from marta.rollout import run_trial, save_log, trial_seed, trial_stratum
-    from marta.sim import Simulator
-
-    genome, exp = _resolve_gait(args)
-    sim = Simulator(exp.sim_config())
-    trials = []
-    first_log = None
-    for i in range(args.trials):
-        seed = trial_seed(args.seed, 0, i)
-        r = run_trial(
-            exp,
-            genome,
-            seed,
-            args.seconds,
-            sim=sim,
-            log=(i == 0 and bool(args.video)),
-            stratum=trial_stratum(args.seed, 0, i, args.trials),
-        )
-        if r.log is not None:
-            first_log = r.log
-        d = r.to_dict()
-        trials.append(
-            {
-                k: d[k]
-                for k in (
-                    "seed",
-                    "dx_m",
-                    "dy_m",
-                    "time_s",
-                    "fell",
-                    "fitness",
-                    "perturbation",
-                    "status",
-                )
-            }
-        )
-        print(
-            f"trial {i + 1}/{args.trials}: dx {r.dx_m:+.2f} m, dy {r.dy_m:+.2f} m, "
-            f"up {r.time_s:.1f} s{' (fell)' if r.fell else ''}",
-            file=sys.stderr,
-        )
-    mean = {
-        "dx_m": float(np.mean([t["dx_m"] for t in trials])),
-        "dy_m": float(np.mean([t["dy_m"] for t in trials])),
-        "abs_dy_m": float(np.mean([abs(t["dy_m"]) for t in trials])),
-        "time_s": float(np.mean([t["time_s"] for t in trials])),
-        "fell": float(np.mean([t["fell"] for t in trials])),
-        "trials_up": int(sum(not t["fell"] for t in trials)),
-        "fitness": {
-            k: float(np.mean([t["fitness"][k] for t in trials])) for k in trials[0]["fitness"]
-        },
-    }
-    out = {
-        "experiment": exp.name,
-        "genome": genome_to_dict(genome),
-        "seconds": args.seconds,
-        "trials": trials,
-        "mean": mean,
-    }
-    if args.video:
-        from marta.report.video import render_trial_video
-
-        path = Path(args.video)
-        render_trial_video(first_log, path, label=exp.name)
-        save_log(first_log, path.with_suffix(".npz"))
-        out["video"] = str(path)
-    _out(args, out)
+    if args.replay and (args.trials is not None or args.seconds is not None):
+        raise MartaInputError("--replay takes the trials and their length from the run")
+    gait = _gait(args.genome)
+    res = walk(
+        gait,
+        trials=args.trials or 3,
+        seconds=args.seconds,
+        seed=args.seed,
+        experiment=args.experiment,
+        gains=args.gains,
+        push=_push(args),
+        replay=args.replay,
+        video=args.video,
+        say=None if args.quiet else _say,
+    )
+    for note in res.overrides:
+        _say(f"override: {note}")
+    text = res.summary() + (f"\nvideo: {res.video} (log: {Path(res.video).with_suffix('.npz')})"
+                            if res.video else "")  # fmt: skip
+    _out(args, res, text)
     return 0
 
 
-# ------------------------------------------------------------------ experiments
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
 def cmd_experiments(args: argparse.Namespace) -> int:
     """List the registry."""
-    from marta.experiments import EXPERIMENTS
+    from marta.api import experiments
 
     rows = {
         n: {
@@ -302,189 +181,117 @@ def cmd_experiments(args: argparse.Namespace) -> int:
             "thesis": e.thesis,
             "perturbation": e.perturbation.to_dict(),
         }
-        for n, e in EXPERIMENTS.items()
+        for n, e in experiments().items()
     }
-    if args.json:
-        _out(args, {"experiments": rows})
-    else:
-        for n, r in rows.items():
-            print(f"{n:8s} {r['fitness']}  {r['ankle']}  {r['description']}")
+    text = "\n".join(
+        f"{n:8s} {r['fitness']}  {r['ankle']}  {r['description']}" for n, r in rows.items()
+    )
+    _out(args, {"experiments": rows}, text)
     return 0
-
-
-# ------------------------------------------------------------------ train / resume
-PRESETS = {
-    "quick": {"population": 24, "generations": 10, "trials": 2, "seconds": 10.0},
-    "thesis": {"population": 100, "generations": 80, "trials": 3, "seconds": 35.0},
-}
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     """Learn a gait with the GA or CMA-ES into a run directory."""
-    from marta.experiments import get_experiment, load_gains_file
-    from marta.fitness import fitness_of
-    from marta.runs import Run, TrainConfig
+    from marta.api import train
 
-    exp = get_experiment(args.experiment)
-    if args.gains:
-        exp = exp.with_gains(load_gains_file(args.gains))
-    preset = PRESETS.get(args.preset or "", {})
-    fitness = args.fitness or exp.fitness
-    fitness_of(fitness)
-    cfg = TrainConfig(
-        experiment=exp.to_dict(),
+    res = train(
+        args.experiment,
+        args.out,
+        preset=args.preset,
         optimizer=args.optimizer,
-        fitness=fitness.upper(),
-        population=args.population or preset.get("population", 100),
-        generations=args.generations or preset.get("generations", 80),
-        trials=args.trials or preset.get("trials", exp.trials),
-        seconds=args.seconds or preset.get("seconds", exp.seconds),
+        fitness=args.fitness,
+        population=args.population,
+        generations=args.generations,
+        trials=args.trials,
+        seconds=args.seconds,
         seed=args.seed,
-        workers=args.workers,
+        gains=args.gains,
+        init_genome=args.init_genome,
+        sigma0=args.sigma0,
         backend=args.backend,
+        workers=args.workers,
         ray_address=args.ray_address,
-        gains_file=str(args.gains) if args.gains else None,
+        force=args.force,
+        progress=not args.quiet,
     )
-    if args.init_genome:
-        cfg.optimizer_options.update(_init_options(args))
-    elif args.sigma0 is not None:
-        cfg.optimizer_options["sigma0"] = args.sigma0
-    run = Run.create(args.out, cfg, force=args.force)
-    return _train(run, args)
-
-
-def _init_options(args: argparse.Namespace) -> dict:
-    """Optimizer options that start the search from a given genome."""
-    from marta.control.tfs import load_genome
-
-    g = [float(x) for x in load_genome(args.init_genome)]
-    if args.optimizer == "cma":
-        return {"x0": g, "sigma0": args.sigma0 if args.sigma0 is not None else 0.05}
-    if args.sigma0 is not None:
-        raise MartaInputError("--sigma0 applies to --optimizer cma only")
-    return {"initial_population": [g]}
+    _out(args, res, res.summary())
+    return 0
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
     """Continue a run to exactly the result of an uninterrupted one."""
-    from marta.runs import Run
+    from marta.api import resume
 
-    run = Run.open(args.dir, generations=args.generations)
-    if args.workers is not None:
-        run.config.workers = args.workers
-    if args.backend is not None:
-        run.config.backend = args.backend
-    return _train(run, args)
-
-
-def _train(run, args: argparse.Namespace) -> int:
-    from marta.evaluators import make_evaluator
-
-    cfg = run.config
-    per_gen = len(run.optimizer.ask()) if not run.done else 0
-    total = _planned_evaluations(cfg)
-    print(
-        f"training {cfg.experiment['name']} with {cfg.optimizer} ({cfg.fitness}), "
-        f"{per_gen} genomes/generation, {cfg.trials} x {cfg.seconds:g} s trials, "
-        f"{cfg.backend} backend -> {run.path}",
-        file=sys.stderr,
+    res = resume(
+        args.dir,
+        generations=args.generations,
+        backend=args.backend,
+        workers=args.workers,
+        ray_address=args.ray_address,
+        progress=not args.quiet,
     )
-    bar = _progress_bar(total, run.next_id, quiet=getattr(args, "quiet", False))
-    ev = make_evaluator(
-        cfg.spec(), cfg.backend, cfg.workers, cfg.ray_address, progress=bar.update if bar else None
-    )
-
-    def on_gen(row: dict) -> None:
-        if bar:
-            bar.set_postfix_str(
-                f"gen {row['generation']} best {float(row['best']):.2f} "
-                f"mean {float(row['mean']):.2f}",
-                refresh=True,
-            )
-
-    t0 = time.perf_counter()
-    try:
-        with ev:
-            best = run.train(ev, on_gen)
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: resume with `marta resume {run.path}`", file=sys.stderr)
-        return 130
-    finally:
-        if bar:
-            bar.close()
-    out = {
-        "out": str(run.path),
-        "experiment": cfg.experiment["name"],
-        "optimizer": cfg.optimizer,
-        "fitness_name": cfg.fitness,
-        "evaluations": run.next_id,
-        "generations": len(run.history),
-        "wall_seconds": round(time.perf_counter() - t0, 2),
-        "best_fitness": best.get("fitness"),
-        "best_genome": best.get("genome"),
-        "best_mean": best.get("mean"),
-    }
-    _out(args, out, None if args.json else json.dumps(out, indent=2))
+    _out(args, res, res.summary())
     return 0
 
 
-def _planned_evaluations(cfg) -> int:
-    if cfg.optimizer == "ga":
-        return cfg.population + cfg.generations * round(0.8 * cfg.population + 1e-9)
-    return cfg.population * cfg.generations
-
-
-def _progress_bar(total: int, initial: int, quiet: bool = False):
-    if quiet:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(
-        total=total,
-        initial=initial,
-        unit="eval",
-        file=sys.stderr,
-        dynamic_ncols=True,
-        mininterval=0.5,
-        smoothing=0.1,
-    )
-
-
-# ------------------------------------------------------------------ tune
 def cmd_tune(args: argparse.Namespace) -> int:
     """Tune a waist PID (Ziegler–Nichols or Q-learning) on the standing robot."""
     from marta.tuning.robot import tune
 
+    if args.episodes is not None and args.method != "qlearning":
+        raise MartaInputError("--episodes applies to --method qlearning only")
+    if args.out:
+        _check_writable_file(args.out, "--out")
     result = tune(
         args.method,
         args.joint,
-        episodes=args.episodes,
+        episodes=args.episodes or 20,
         seed=args.seed,
         out=args.out,
         progress=not args.json,
     )
-    _out(args, result)
+    d = result.to_dict()
+    text = None
+    if {"kp", "ki", "kd"} <= set(d):
+        text = (
+            f"{args.method} on {args.joint}: kp {d['kp']:.4g}, ki {d['ki']:.4g} 1/s, "
+            f"kd {d['kd']:.4g} s" + (f" -> {args.out}" if args.out else "")
+        )
+    _out(args, d, text)
     return 0
 
 
-# ------------------------------------------------------------------ report / compare
+def _check_writable_file(path: str, flag: str) -> None:
+    """A file we are about to write: its folder must exist and be writable, it not a dir."""
+    p = Path(path)
+    if p.is_dir():
+        raise MartaInputError(f"{flag} {p} is a directory; give a file name")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise MartaInputError(f"{flag} {p}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise MartaInputError(f"{flag} {p}: folder {parent} is not writable")
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     """Write DIR/report.html with its figures and the best individual's video."""
-    from marta.report.build import build_report
+    from marta.api import report
 
-    path = build_report(Path(args.dir), video=not args.no_video, seconds=args.seconds)
-    _out(args, {"report": str(path)}, str(path))
+    if not Path(args.dir).is_dir():
+        raise MartaInputError(f"{args.dir} is not a run directory")
+    path = report(args.dir, video=not args.no_video, seconds=args.seconds)
+    _out(args, {"report": str(path)}, f"report: {path}")
     return 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Compare several run directories (markdown table + compare.md/json/png)."""
-    from marta.report.html import compare_runs, write_comparison
+    from marta.api import compare
 
-    dirs = [Path(d) for d in args.dirs]
-    out_dir = Path(args.out) if args.out else dirs[0].parent
-    md, rows = compare_runs(dirs)
-    files = write_comparison(dirs, out_dir)
+    out = Path(args.out)
+    if not out.is_dir() or not os.access(out, os.W_OK | os.X_OK):
+        raise MartaInputError(f"--out {out} is not a writable directory")
+    md, rows, files = compare(args.dirs, out)
     if args.json:
         _out(args, {"runs": rows, "files": {k: str(v) for k, v in files.items()}})
     else:
@@ -492,13 +299,13 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
-# ------------------------------------------------------------------ bench / view
 def cmd_bench(args: argparse.Namespace) -> int:
     """Throughput: raw physics, closed loop, and evaluator scaling."""
     from marta.bench import run_bench
 
     res = run_bench(quick=args.quick, max_workers=args.workers, backends=args.backends)
-    _out(args, res, None if args.json else json.dumps(res, indent=2))
+    d = res.to_dict()
+    _out(args, d, None if args.json else json.dumps(d, indent=2))
     return 0
 
 
@@ -509,170 +316,304 @@ def cmd_view(args: argparse.Namespace) -> int:
             "marta view needs a display (DISPLAY is not set); "
             "use `marta walk --video out.mp4` on a headless machine"
         )
+    from marta.api import _override
     from marta.viewer import view
 
-    genome, exp = _resolve_gait(args) if (args.genome or SHIPPED_GAIT.exists()) else (None, None)
-    view(exp, genome, seconds=args.seconds, seed=args.seed)
+    gait = _gait(args.genome)
+    exp, _ = _override(gait, args.experiment, args.gains)
+    view(exp, gait.genome, seconds=args.seconds or exp.seconds, seed=args.seed)
     return 0
 
 
 # ------------------------------------------------------------------ parser
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every subcommand."""
+    """The argument parser of every subcommand (choices come from the registries)."""
+    from marta import robot
+    from marta.config import DEFAULT_SEED, OPTIMIZERS, PRESETS
+    from marta.evaluation.base import BACKENDS
+    from marta.experiments import EXPERIMENTS
+    from marta.fitness import FITNESS
+
     p = _Parser(
         prog="marta",
         description="Decoupled TFS + waist-PID walking for the Marta humanoid in MuJoCo.",
+        formatter_class=_Help,
     )
+    p.add_argument("--version", action="version", version=f"marta {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def json_flag(sp):
+    def cmd(name: str, help: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help, description=help, formatter_class=_Help)
+
+    def json_flag(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--json", action="store_true", help="print one JSON object on stdout")
 
-    pos_f = _positive(float, "value", 0.0)
-    s = sub.add_parser("info", help="robot facts")
+    def push_flags(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument(
+            "--push-n",
+            type=_number(float, "--push-n", 0.0, 500.0),
+            default=None,
+            help="push the chest with this force [N]",
+        )
+        sp.add_argument(
+            "--push-dir",
+            choices=("+x", "-x", "+y", "-y", "x", "y"),
+            default=None,
+            help="push direction (+x forward, +y to the robot's left; default +x)",
+        )
+        sp.add_argument(
+            "--push-at",
+            type=_number(float, "--push-at", 0.0, 3600.0),
+            default=None,
+            help="push start [s] (default 2)",
+        )
+        sp.add_argument("--push-duration", type=_number(float, "--push-duration", 0.01, 10.0),
+                        default=None, help="push duration [s] (default 0.1)")  # fmt: skip
+
+    seconds = _number(float, "--seconds", 0.01, 3600)
+
+    s = cmd("info", "robot facts read from the model")
     json_flag(s)
     s.set_defaults(fn=cmd_info)
 
-    s = sub.add_parser("stand", help="stand at home, optionally pushed")
-    s.add_argument("--seconds", type=_positive(float, "--seconds", 0.01, 3600), default=10.0)
-    s.add_argument("--waist", choices=("fixed", "pid"), default="fixed")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--gains", help="waist gains JSON (marta tune output)")
-    s.add_argument(
-        "--push-n",
-        type=_positive(float, "--push-n", 0.0, 500.0),
-        default=0.0,
-        help="push force on the chest for 0.1 s [N]",
-    )
-    s.add_argument("--push-dir", choices=("x", "y"), default="x")
-    s.add_argument("--push-at", type=pos_f, default=2.0, help="push start [s]")
+    s = cmd("stand", "stand at home, optionally pushed on the chest")
+    s.add_argument("--seconds", type=seconds, default=10.0, help="trial length [s]")
+    s.add_argument("--waist", choices=("fixed", "pid"), default="fixed",
+                   help="rigid trunk (EXP-01) or the waist PID (EXP-05)")  # fmt: skip
+    s.add_argument("--seed", type=_seed, default=0, help="trial seed")
+    s.add_argument("--gains", help="waist gains JSON (marta tune output); --waist pid only")
+    push_flags(s)
     json_flag(s)
     s.set_defaults(fn=cmd_stand)
 
-    s = sub.add_parser("trajectory", help="open-loop TFS outputs (thesis eq. 96-109) as CSV")
-    s.add_argument("--genome", required=True)
-    s.add_argument("--seconds", type=_positive(float, "--seconds", 0.01, 3600), default=6.0)
-    s.add_argument("--ctrl-dt", type=_positive(float, "--ctrl-dt", 1e-4, 1.0), default=0.01)
+    s = cmd("trajectory", "the open-loop TFS outputs (thesis eq. 96-109), CSV on stdout")
+    s.add_argument("--genome", required=True, help="genome or gait JSON")
+    s.add_argument("--seconds", type=seconds, default=6.0, help="length [s]")
+    s.add_argument("--ctrl-dt", type=_number(float, "--ctrl-dt", 1e-4, 1.0), default=0.01,
+                   help="sample period [s]")  # fmt: skip
     s.add_argument("--csv", action="store_true", help="CSV on stdout (the default)")
+    json_flag(s)
     s.set_defaults(fn=cmd_trajectory)
 
-    def gait_args(sp, seconds: float):
-        sp.add_argument("--genome", help="genome JSON (default: the shipped gait)")
-        sp.add_argument("--experiment", help="experiment name (default: the gait's)")
-        sp.add_argument("--gains", help="waist gains JSON")
+    def gait_args(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--genome", help="gait file, run directory or genome JSON "
+                        "(default: the shipped gait)")  # fmt: skip
         sp.add_argument(
-            "--seconds", type=_positive(float, "--seconds", 0.01, 3600), default=seconds
+            "--experiment",
+            choices=tuple(EXPERIMENTS),
+            default=None,
+            help="replace the gait file's experiment (reported as an override)",
         )
-        sp.add_argument("--seed", type=int, default=0)
+        sp.add_argument("--gains", help="replace waist gains (JSON; reported as an override)")
+        sp.add_argument(
+            "--seconds",
+            type=seconds,
+            default=None,
+            help="trial length [s] (default: the experiment's, 35)",
+        )
+        sp.add_argument("--seed", type=_seed, default=0, help="seed of the trials")  # fmt: skip
 
-    s = sub.add_parser("walk", help="run a gait for seeded, perturbed trials")
-    gait_args(s, 35.0)
-    s.add_argument("--trials", type=_positive(int, "--trials", 1, 1000), default=3)
-    s.add_argument("--video", help="write an MP4 of the first trial")
-    json_flag(s)
+    s = cmd("walk", "run a gait for seeded, perturbed trials")
+    gait_args(s)
+    s.add_argument(
+        "--trials",
+        type=_number(int, "--trials", 1, 1000),
+        default=None,
+        help="number of trials (default 3)",
+    )
+    s.add_argument(
+        "--replay",
+        action="store_true",
+        help="re-run the trials a run's best.json was scored on (its seeds)",
+    )
+    s.add_argument("--video", help="write an MP4 of the first trial (and its log as .npz)")
+    s.add_argument("--quiet", action="store_true", help="no per-trial lines on stderr")
+    push_flags(s)
+    json_flag(s)  # fmt: skip
     s.set_defaults(fn=cmd_walk)
 
-    s = sub.add_parser("experiments", help="list the experiment registry")
+    s = cmd("experiments", "list the experiment registry")
     json_flag(s)
     s.set_defaults(fn=cmd_experiments)
 
-    def train_exec(sp):
-        sp.add_argument("--workers", type=_positive(int, "--workers", 1, 4096), default=None)
-        sp.add_argument("--backend", choices=("serial", "process", "ray"), default=None)
-        sp.add_argument("--ray-address", default=None)
-        sp.add_argument("--quiet", action="store_true", help="no progress bar")
-        json_flag(sp)
+    def exec_args(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument(
+            "--workers",
+            type=_number(int, "--workers", 1, 4096),
+            default=None,
+            help="worker processes or Ray actors (default: one per CPU)",
+        )
+        sp.add_argument(
+            "--backend",
+            choices=tuple(BACKENDS),
+            default="process",
+            help="where genomes are evaluated (never changes the result)",
+        )
+        sp.add_argument(
+            "--ray-address",
+            default=None,
+            help="an existing Ray cluster (host:port); --backend ray only",
+        )
+        sp.add_argument("--quiet", action="store_true", help="no progress on stderr")
+        json_flag(sp)  # fmt: skip
 
-    s = sub.add_parser("train", help="learn a gait (GA or CMA-ES)")
-    s.add_argument("--experiment", required=True)
-    s.add_argument("--optimizer", choices=("ga", "cma"), default="ga")
-    s.add_argument("--fitness", default=None, help="FF1..FF5 (default: the experiment's)")
-    s.add_argument("--population", type=_positive(int, "--population", 2, 100000))
-    s.add_argument("--generations", type=_positive(int, "--generations", 1, 100000))
-    s.add_argument("--trials", type=_positive(int, "--trials", 1, 100))
-    s.add_argument("--seconds", type=_positive(float, "--seconds", 0.1, 3600))
-    s.add_argument("--seed", type=int, default=100)
-    s.add_argument("--gains", help="waist gains JSON")
-    s.add_argument("--preset", choices=tuple(PRESETS), help="quick: a demo-sized run")
-    s.add_argument("--init-genome", help="start from this genome (CMA-ES: mean; GA: one member)")
+    s = cmd("train", "learn a gait (GA or CMA-ES) into a run directory")
+    s.add_argument(
+        "--experiment",
+        required=True,
+        choices=tuple(EXPERIMENTS),
+        help="the arm (see marta experiments)",
+    )
+    s.add_argument("--optimizer", choices=OPTIMIZERS, default="ga", help="search method")
+    s.add_argument(
+        "--fitness",
+        choices=tuple(FITNESS),
+        type=str.upper,
+        default=None,
+        help="fitness function (default: the experiment's)",
+    )
+    s.add_argument(
+        "--preset",
+        choices=tuple(PRESETS),
+        default=None,
+        help="; ".join(f"{k}: {v.description}" for k, v in PRESETS.items()),
+    )
+    s.add_argument(
+        "--population",
+        type=_number(int, "--population", 2, 100000),
+        help="population size (default: the preset's, else 100)",
+    )
+    s.add_argument(
+        "--generations",
+        type=_number(int, "--generations", 1, 100000),
+        help="generations (default: the preset's, else 80)",
+    )
+    s.add_argument(
+        "--trials",
+        type=_number(int, "--trials", 1, 100),
+        help="trials per genome (default: the preset's, else the experiment's)",
+    )
+    s.add_argument(
+        "--seconds",
+        type=_number(float, "--seconds", 0.1, 3600),
+        help="trial length [s] (default: the preset's, else the experiment's)",
+    )
+    s.add_argument("--seed", type=_seed, default=DEFAULT_SEED, help="run seed")
+    s.add_argument("--gains", help="waist gains JSON, recorded in the run's experiment")
+    s.add_argument("--init-genome", help="start from this genome (CMA-ES: mean; GA: a member)")
     s.add_argument(
         "--sigma0",
-        type=_positive(float, "--sigma0", 1e-4, 1.0),
+        type=_number(float, "--sigma0", 1e-4, 1.0),
         default=None,
-        help="CMA-ES initial step in bound-normalised units (default 0.3; 0.05 with --init-genome)",
+        help="CMA-ES initial step, bound-normalised (default 0.3; 0.05 with --init-genome)",
     )
-    s.add_argument("--out", required=True)
-    s.add_argument("--force", action="store_true", help="overwrite an existing --out")
-    train_exec(s)
-    s.set_defaults(fn=cmd_train, backend_default="process")
+    s.add_argument("--out", required=True, help="the run directory")
+    s.add_argument(
+        "--force",
+        action="store_true",
+        help="replace --out if it is a marta run (never any other directory)",
+    )
+    exec_args(s)  # fmt: skip
+    s.set_defaults(fn=cmd_train)
 
-    s = sub.add_parser("resume", help="continue a run")
-    s.add_argument("dir")
-    s.add_argument("--generations", type=_positive(int, "--generations", 1, 100000))
-    train_exec(s)
+    s = cmd("resume", "continue a run (equals an uninterrupted run)")
+    s.add_argument("dir", help="the run directory")
+    s.add_argument("--generations", type=_number(int, "--generations", 1, 100000),
+                   help="extend the budget to this many generations")  # fmt: skip
+    exec_args(s)
     s.set_defaults(fn=cmd_resume)
 
-    s = sub.add_parser("tune", help="tune a waist PID")
-    s.add_argument("--method", choices=("zn-ultimate", "zn-step", "qlearning"), required=True)
+    from marta.tuning.robot import METHODS
+
+    s = cmd("tune", "tune a waist PID on the standing robot")
+    s.add_argument("--method", choices=METHODS, required=True, help="tuning method")
+    s.add_argument("--joint", choices=robot.WAIST_JOINTS, default="waist_pitch",
+                   help="the waist DOF")  # fmt: skip
     s.add_argument(
-        "--joint", choices=("waist_pitch", "waist_roll", "waist_yaw"), default="waist_pitch"
+        "--episodes",
+        type=_number(int, "--episodes", 1, 100000),
+        default=None,
+        help="Q-learning episodes (default 20)",
     )
-    s.add_argument("--episodes", type=_positive(int, "--episodes", 1, 100000), default=20)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=_seed, default=0, help="seed")
     s.add_argument("--out", help="write the gains JSON here")
-    json_flag(s)
+    json_flag(s)  # fmt: skip
     s.set_defaults(fn=cmd_tune)
 
-    s = sub.add_parser("report", help="HTML report of a run directory")
-    s.add_argument("dir")
-    s.add_argument("--no-video", action="store_true")
-    s.add_argument("--seconds", type=_positive(float, "--seconds", 0.1, 3600), default=None)
-    json_flag(s)
+    s = cmd("report", "HTML report of a run directory")
+    s.add_argument("dir", help="the run directory")
+    s.add_argument("--no-video", action="store_true", help="skip the MP4")
+    s.add_argument(
+        "--seconds",
+        type=_number(float, "--seconds", 0.1, 3600),
+        default=None,
+        help="replay length [s] (default: the run's trial length)",
+    )
+    json_flag(s)  # fmt: skip
     s.set_defaults(fn=cmd_report)
 
-    s = sub.add_parser("compare", help="compare run directories")
-    s.add_argument("dirs", nargs="+")
-    s.add_argument("--out", help="where compare.md/json/png go (default: beside the runs)")
+    s = cmd("compare", "compare run directories")
+    s.add_argument("dirs", nargs="+", help="run directories")
+    s.add_argument("--out", default=".", help="where compare.md/json/png go")
     json_flag(s)
     s.set_defaults(fn=cmd_compare)
 
-    s = sub.add_parser("bench", help="throughput benchmarks")
-    s.add_argument("--quick", action="store_true")
-    s.add_argument("--workers", type=_positive(int, "--workers", 1, 4096), default=None)
-    s.add_argument("--backends", default="process,ray")
-    json_flag(s)
+    s = cmd("bench", "throughput benchmarks")
+    s.add_argument("--quick", action="store_true", help="a short run (well under a minute)")
+    s.add_argument(
+        "--workers",
+        type=_number(int, "--workers", 1, 4096),
+        default=None,
+        help="largest worker count of the scaling test (default: CPUs)",
+    )
+    s.add_argument("--backends", default="process,ray", help="comma-separated backends")
+    json_flag(s)  # fmt: skip
     s.set_defaults(fn=cmd_bench)
 
-    s = sub.add_parser("view", help="interactive viewer (needs a display)")
-    gait_args(s, 35.0)
+    s = cmd("view", "interactive viewer (needs a display; prints nothing, so no --json)")
+    gait_args(s)
     s.set_defaults(fn=cmd_view)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script."""
-    parser = build_parser()
+    args: argparse.Namespace | None = None
     try:
-        args = parser.parse_args(argv)
-        if getattr(args, "backend", "x") is None and args.fn is cmd_train:
-            args.backend = "process"
-        return args.fn(args)
+        args = build_parser().parse_args(argv)
+        return int(args.fn(args))
     except MartaInputError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {str(e).splitlines()[0] if str(e) else 'bad input'}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        print(f"\ninterrupted{_resume_hint(args)}", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
-    except Exception as e:  # an internal failure: one line, exit 1 (MARTA_DEBUG=1 for the trace)
-        if os.environ.get("MARTA_DEBUG"):
-            raise
-        print(
-            f"error: internal failure: {type(e).__name__}: {e} (set MARTA_DEBUG=1 for the "
-            "traceback)",
-            file=sys.stderr,
-        )
-        return 1
+    except OSError as e:
+        if e.errno == errno.ENOSPC:  # an environment problem the user can fix
+            print(f"error: no space left on the device ({e.filename or ''})", file=sys.stderr)
+            return 2
+        return _internal(e)
+    except Exception as e:
+        return _internal(e)
+
+
+def _resume_hint(args: argparse.Namespace | None) -> str:
+    if args is None or args.fn not in (cmd_train, cmd_resume):
+        return ""
+    return f": resume with `marta resume {getattr(args, 'out', None) or args.dir}`"
+
+
+def _internal(e: BaseException) -> int:
+    """An internal failure: one line, exit 1 (MARTA_DEBUG=1 for the traceback)."""
+    if os.environ.get("MARTA_DEBUG"):
+        raise e
+    print(
+        f"error: internal failure: {type(e).__name__}: {e} (set MARTA_DEBUG=1 for the traceback)",
+        file=sys.stderr,
+    )
+    return 1
 
 
 if __name__ == "__main__":

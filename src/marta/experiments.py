@@ -21,6 +21,10 @@ from marta.sim import ROBUST_PERTURBATION, PerturbationConfig, SimConfig
 DATA_DIR = Path(__file__).resolve().parent / "data"
 #: Q-learning-tuned waist gains shipped with the package (written by `marta tune`).
 TUNED_GAINS_FILE = DATA_DIR / "tuned_gains.json"
+#: FINAL's waist pitch gains (kp [rad/rad], ki [1/s], kd [s]): the Q-learning result in
+#: `TUNED_GAINS_FILE`, written out here so that a registry name always means the same
+#: controller (a test checks the two agree; re-tuning means updating both, on purpose).
+FINAL_PITCH_GAINS: tuple[float, float, float] = (4.704355600983, 123.205906927837, 0.068805906431)
 
 #: Mild trial-to-trial variation for the thesis arms (DESIGN §6: trials differ by seeded
 #: initial joint noise, IMU noise and friction).
@@ -172,9 +176,7 @@ def _final() -> Experiment:
         _ALL_PID,
         thesis="§7.3",
     )
-    if TUNED_GAINS_FILE.exists():
-        return base.with_gains(load_gains_file(TUNED_GAINS_FILE))
-    return base
+    return base.with_gains({"waist_pitch": FINAL_PITCH_GAINS})
 
 
 EXPERIMENTS: dict[str, Experiment] = {

@@ -23,6 +23,24 @@ _CHEST = robot.IMU_INDEX["chest"]
 _FITNESS_ORDER = (*THESIS_FITNESS, *(f for f in FITNESS if f not in THESIS_FITNESS))
 
 
+#: Arrays of a trial log (`TrialResult.log`, ``best_trial.npz``): time [s], MuJoCo qpos,
+#: ankle-site positions [m], mid-ankle reference [m], chest roll/pitch/yaw [rad], trunk tilt
+#: [deg], waist angles and targets [rad], all joint angles and targets [rad], joint names.
+TRIAL_LOG_KEYS: tuple[str, ...] = (
+    "t",
+    "qpos",
+    "foot_pos",
+    "ref_xy",
+    "trunk_rpy",
+    "tilt_deg",
+    "waist_q",
+    "waist_target",
+    "q",
+    "targets",
+    "joint_names",
+)
+
+
 def trial_seed(run_seed: int, genome_id: int, trial: int) -> int:
     """The perturbation seed of one trial, a pure function of its coordinates."""
     ss = np.random.SeedSequence([int(run_seed) & 0xFFFFFFFF, int(genome_id), int(trial)])
@@ -209,7 +227,7 @@ class _Recorder:
         self.q[k] = s.state.q
 
     def arrays(self, k: int) -> dict[str, np.ndarray]:
-        return {
+        log = {
             "t": self.t[:k],
             "qpos": self.qpos[:k],
             "foot_pos": self.foot[:k],
@@ -222,6 +240,28 @@ class _Recorder:
             "targets": self.targets[:k],
             "joint_names": np.array(robot.JOINTS),
         }
+        assert tuple(log) == TRIAL_LOG_KEYS
+        return log
+
+
+def aggregate_trials(trials: list[dict]) -> dict:
+    """Means over trials (`TrialResult.to_dict` rows).
+
+    Returns:
+        dx_m, dy_m, abs_dy_m [m], time_s [s], fell (fraction), trials_up (count) and the
+        mean of each fitness function.
+    """
+    return {
+        "dx_m": float(np.mean([t["dx_m"] for t in trials])),
+        "dy_m": float(np.mean([t["dy_m"] for t in trials])),
+        "abs_dy_m": float(np.mean([abs(t["dy_m"]) for t in trials])),
+        "time_s": float(np.mean([t["time_s"] for t in trials])),
+        "fell": float(np.mean([t["fell"] for t in trials])),
+        "trials_up": int(sum(not t["fell"] for t in trials)),
+        "fitness": {
+            k: float(np.mean([t["fitness"][k] for t in trials])) for k in trials[0]["fitness"]
+        },
+    }
 
 
 def save_log(log: dict[str, np.ndarray], path) -> None:

@@ -1,63 +1,59 @@
-"""The run directory (DESIGN.md §5): atomic checkpoints every generation, and resume.
+"""A training run in its directory: atomic checkpoints every generation, and resume.
 
-Files, each written atomically (temp file, fsync, rename, fsync of the directory):
+The files are described in `marta.rundir` (which also reads them). Each is written
+atomically (temp file, fsync, rename, fsync of the directory). A generation is committed
+when ``checkpoint.json`` is renamed into place (it is written last). Resuming truncates the
+CSVs to the committed rows and re-evaluates the interrupted generation; trial seeds depend
+only on (run seed, genome id, trial), so the re-run is identical and the resumed run equals an
+uninterrupted one.
 
-* ``config.json``: the fully resolved run configuration, versions and seed;
-* ``history.csv``: one row per generation;
-* ``evaluations.csv``: every genome evaluated, its genes, per-trial figures and fitness;
-* ``best.json``: the best genome so far with its trials;
-* ``checkpoint.json``: the optimizer state (RNG included) and the counters needed to resume;
-* ``status.json``: ``{"state": "running" | "complete", "generation"}``.
-
-A generation is committed when ``checkpoint.json`` is renamed into place (it is written last).
-Resuming truncates the CSVs to the committed rows and re-evaluates the interrupted
-generation; trial seeds depend only on (run seed, genome id, trial), so the re-run is
-identical and the resumed run equals an uninterrupted one.
+A writer holds an exclusive lock on the directory (``.marta.lock``, `fcntl.flock`) for as long
+as it trains: a second ``train`` or ``resume`` into it is refused, ``--force`` or not.
+``--force`` only ever deletes a directory that is recognisably a marta run.
 """
 
 from __future__ import annotations
 
 import csv
-import hashlib
+import fcntl
 import io
-import json
 import math
-import platform
+import os
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from marta import __version__
 from marta.atomic import atomic_write_json, atomic_write_text
-from marta.control.tfs import GENE_NAMES, LOWER, UPPER, genome_to_dict
+from marta.config import TrainConfig
+from marta.control.tfs import genome_to_dict
 from marta.errors import MartaInputError
-from marta.evaluators import EvalResult, EvalSpec, Evaluator
-from marta.experiments import Experiment, experiment_from_dict
-from marta.optim import make_optimizer
+from marta.evaluation import EvalResult, Evaluator
+from marta.gait import GAIT_FORMAT
 from marta.optim.base import StateMismatchError
-
-CHECKPOINT_FORMAT = "marta-checkpoint/1"
-HISTORY_COLUMNS = (
-    "generation",
-    "evaluations",
-    "sim_seconds",
-    "wall_seconds",
-    "best",
-    "mean",
-    "std",
-    "best_dx_m",
-    "best_time_s",
+from marta.rundir import (
+    BEST,
+    CHECKPOINT,
+    CHECKPOINT_FORMAT,
+    CONFIG,
+    EVALUATIONS,
+    HISTORY,
+    HISTORY_COLUMNS,
+    REPORT_FILES,
+    RUN_FILES,
+    STATUS,
+    evaluation_columns,
+    read_json_object,
 )
-#: Config keys that may change between a run and its resume without changing its results.
-_NON_RESULT_KEYS = ("workers", "backend", "ray_address", "generations", "versions", "created")
+
+LOCK = ".marta.lock"
 
 
 # ------------------------------------------------------------------ I/O
-def _csv_text(header: list[str], rows: list[list]) -> str:
+def _csv_text(header: list[str], rows: list[list[str]]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
@@ -70,133 +66,113 @@ def _num(x: float) -> str:
     return repr(float(x))
 
 
-# ------------------------------------------------------------------ config
-@dataclass
-class TrainConfig:
-    """Everything `marta train` was asked to do.
-
-    Attributes:
-        experiment: The arm, fully resolved (`Experiment.to_dict`).
-        optimizer: "ga" or "cma".
-        fitness: Fitness name (FF1..FF5).
-        population: Population size (GA) or CMA-ES popsize.
-        generations: Generations after the initial population.
-        trials: Trials per genome.
-        seconds: Trial length [s].
-        seed: Run seed (optimizer and trial seeds derive from it).
-        optimizer_options: Extra optimizer options.
-        workers: Worker processes (does not change results).
-        backend: "serial", "process" or "ray" (does not change results).
-        ray_address: Ray cluster address, if any.
-        gains_file: The `--gains` file the waist gains came from, if any.
-    """
-
-    experiment: dict
-    optimizer: str = "ga"
-    fitness: str = "FF4"
-    population: int = 100
-    generations: int = 80
-    trials: int = 3
-    seconds: float = 35.0
-    seed: int = 100
-    optimizer_options: dict = field(default_factory=dict)
-    workers: int | None = None
-    backend: str = "process"
-    ray_address: str | None = None
-    gains_file: str | None = None
-
-    def to_dict(self) -> dict:
-        """The content of config.json (with versions)."""
-        d = asdict(self)
-        d["versions"] = versions()
-        d["created"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> TrainConfig:
-        """Inverse of `to_dict` (ignores versions and created)."""
-        known = set(cls.__dataclass_fields__)
-        return cls(**{k: v for k, v in d.items() if k in known})
-
-    def result_hash(self) -> str:
-        """Hash of every setting that changes results (a checkpoint must match it)."""
-        d = {k: v for k, v in asdict(self).items() if k not in _NON_RESULT_KEYS}
-        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
-
-    def spec(self) -> EvalSpec:
-        """What the evaluator ships to workers."""
-        return EvalSpec.make(
-            self.experiment_obj(), self.fitness, self.trials, self.seconds, self.seed
-        )
-
-    def experiment_obj(self) -> Experiment:
-        """The experiment as an object."""
-        return experiment_from_dict(self.experiment)
-
-    def make_optimizer(self):
-        """A fresh optimizer for this run."""
-        return make_optimizer(
-            self.optimizer,
-            LOWER,
-            UPPER,
-            seed=self.seed,
-            population=self.population,
-            generations=self.generations,
-            **self.optimizer_options,
-        )
-
-
-def versions() -> dict[str, str]:
-    """Versions of everything that can change a result."""
-    import cma
-    import mujoco
-
-    return {
-        "marta": __version__,
-        "mujoco": mujoco.__version__,
-        "numpy": np.__version__,
-        "cma": cma.__version__,
-        "python": platform.python_version(),
-    }
-
-
-# ------------------------------------------------------------------ the run
-def _eval_header(trials: int) -> list[str]:
-    h = [
-        "generation",
-        "genome_id",
-        *GENE_NAMES,
-        "fitness",
-        "status",
-        "attempts",
-        "error",
-        "mean_dx_m",
-        "mean_dy_m",
-        "mean_time_s",
-    ]
-    for i in range(trials):
-        h += [
-            f"t{i}_seed",
-            f"t{i}_dx_m",
-            f"t{i}_dy_m",
-            f"t{i}_time_s",
-            f"t{i}_fell",
-            f"t{i}_fitness",
-        ]
-    return h
-
-
 def _mean(trials: list[dict], key: str) -> float:
     return float(np.mean([t[key] for t in trials])) if trials else math.nan
+
+
+# ------------------------------------------------------------------ lock and --force
+class RunLock:
+    """An exclusive, advisory lock on a run directory, released when the process ends.
+
+    Raises:
+        MartaInputError: another process holds it (its pid is named).
+    """
+
+    def __init__(self, directory: Path):
+        self.path = directory / LOCK
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as e:
+            raise MartaInputError(f"cannot lock {directory}: {e.strerror}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise MartaInputError(
+                f"{directory} is in use by another marta process (pid {holder}); "
+                "wait for it to finish or stop it first"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        self._fd: int | None = fd
+
+    def release(self) -> None:
+        """Unlock (idempotent)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+
+def _is_own_temp(name: str) -> bool:
+    # `atomic` writes ".NAME.<random>.tmp" beside NAME.
+    return name.startswith(".") and name.endswith(".tmp")
+
+
+def check_replaceable(path: Path) -> None:
+    """Refuse `--force` on anything but a marta run directory.
+
+    Raises:
+        MartaInputError: `path` is the working directory, one of its parents, the home
+            directory or the root, or holds files a run does not write, or has no valid
+            config.json.
+    """
+    real = path.resolve()
+    cwd = Path.cwd().resolve()
+    home = Path.home().resolve()
+    if real == cwd or real in cwd.parents or real == home or real == Path(real.anchor):
+        raise MartaInputError(
+            f"--force refuses to delete {path}: it is the working directory, one of its "
+            "parents, the home directory or the root; choose a run directory"
+        )
+    if path.is_symlink() or not path.is_dir():
+        raise MartaInputError(f"--out {path} exists and is not a directory; not replacing it")
+    allowed = set(RUN_FILES) | set(REPORT_FILES) | {LOCK}
+    foreign = sorted(n for n in os.listdir(path) if n not in allowed and not _is_own_temp(n))
+    cfg = read_json_object(path / CONFIG, required=False) if (path / CONFIG).is_file() else {}
+    if foreign or not isinstance(cfg.get("experiment"), dict) or "seed" not in cfg:
+        what = f"it holds {', '.join(foreign[:3])}" if foreign else "it has no run config.json"
+        raise MartaInputError(
+            f"--force refuses to delete {path}: it is not a marta run directory ({what}); "
+            "choose another --out"
+        )
+
+
+def _clear(path: Path) -> None:
+    """Delete a run directory's contents, keeping the (held) lock file."""
+    for name in os.listdir(path):
+        if name == LOCK:
+            continue
+        p = path / name
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        else:
+            p.unlink()
+
+
+# ------------------------------------------------------------------ checkpoint fields
+def _ck_int(ck: dict[str, Any], key: str, where: Path, minimum: int = 0) -> int:
+    v = ck.get(key)
+    if isinstance(v, bool) or not isinstance(v, int) or v < minimum:
+        raise MartaInputError(f"{where}: {key} = {v!r} must be an integer >= {minimum}")
+    return v
+
+
+def _ck_float(ck: dict[str, Any], key: str, where: Path) -> float:
+    v = ck.get(key)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+        raise MartaInputError(f"{where}: {key} = {v!r} must be a finite number >= 0")
+    return float(v)
 
 
 class Run:
     """A training run living in a directory.
 
-    Use `Run.create` for a new run and `Run.open` to resume one.
+    Use `Run.create` for a new run and `Run.open` to resume one; both take the directory's
+    lock, which `close` (or the end of the process) releases.
     """
 
-    def __init__(self, path: Path, config: TrainConfig):
+    def __init__(self, path: Path, config: TrainConfig, lock: RunLock | None = None):
         self.path = path
         self.config = config
         self.history: list[list[str]] = []
@@ -206,79 +182,145 @@ class Run:
         self.sim_seconds = 0.0
         self.wall_seconds = 0.0
         self.optimizer = config.make_optimizer()
+        self._lock = lock
+
+    def close(self) -> None:
+        """Release the directory's lock."""
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
 
     # ---------------------------------------------------------- create / open
     @classmethod
-    def create(cls, path: Path | str, config: TrainConfig, force: bool = False) -> Run:
+    def create(
+        cls,
+        path: Path | str,
+        config: TrainConfig,
+        force: bool = False,
+        execution: dict[str, Any] | None = None,
+    ) -> Run:
         """Start a new run in `path`.
 
+        Args:
+            path: The run directory (created).
+            config: The resolved configuration.
+            force: Replace an existing run directory (never anything else).
+            execution: How it is run (backend, workers), recorded in config.json only.
+
         Raises:
-            MartaInputError: `path` exists and is not empty, unless `force`.
+            MartaInputError: `path` exists and is not empty (unless `force` and it is a marta
+                run that no other process holds), or cannot be created.
         """
         path = Path(path)
-        run = cls(path, config)  # validates the optimizer options before touching disk
+        cls(path, config)  # validates the optimizer options before touching disk
         config.spec()
+        if path.is_symlink() or (path.exists() and not path.is_dir()):
+            raise MartaInputError(f"--out {path} exists and is not a directory")
         if path.exists() and any(path.iterdir()):
             if not force:
                 raise MartaInputError(
-                    f"--out {path} already exists and is not empty; use --force to overwrite "
-                    f"or `marta resume {path}` to continue it"
+                    f"--out {path} already exists and is not empty; `marta resume {path}` "
+                    "continues it, --force replaces it if it is a marta run"
                 )
-            shutil.rmtree(path)
-        path.mkdir(parents=True, exist_ok=True)
-        atomic_write_json(path / "config.json", config.to_dict())
-        atomic_write_json(path / "status.json", {"state": "running", "generation": -1})
+            check_replaceable(path)
+            lock = RunLock(path)
+            _clear(path)
+        else:
+            try:
+                path.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise MartaInputError(f"--out {path}: cannot create it ({e.strerror})") from None
+            if not os.access(path, os.W_OK | os.X_OK):
+                raise MartaInputError(f"--out {path} is not writable")
+            lock = RunLock(path)
+        run = cls(path, config, lock)
+        try:
+            atomic_write_json(path / CONFIG, {**config.to_dict(), **(execution or {})})
+            run._status("running", -1)
+        except OSError as e:
+            run.close()
+            raise MartaInputError(f"--out {path}: cannot write ({e.strerror})") from None
         return run
 
     @classmethod
     def open(cls, path: Path | str, generations: int | None = None) -> Run:
         """Reopen a run for `marta resume`.
 
+        Args:
+            path: The run directory.
+            generations: A new budget (>= the generations already committed).
+
         Raises:
-            MartaInputError: not a run directory, or a corrupted or foreign checkpoint (the
-                files are left untouched).
+            MartaInputError: not a run directory, held by another process, or a corrupted
+                or foreign checkpoint (the files are left untouched).
         """
         path = Path(path)
-        cfg_file = path / "config.json"
+        cfg_file = path / CONFIG
+        if not path.is_dir():
+            raise MartaInputError(f"{path} is not a run directory")
         if not cfg_file.is_file():
             raise MartaInputError(f"{path} is not a run directory (no config.json)")
+        config = TrainConfig.from_dict(read_json_object(cfg_file))
+        lock = RunLock(path)
         try:
-            raw = json.loads(cfg_file.read_text())
-            config = TrainConfig.from_dict(raw)
-        except (json.JSONDecodeError, TypeError, ValueError) as e:
-            raise MartaInputError(f"{cfg_file} is corrupted: {e}") from None
+            run = cls._load(path, config, generations, lock)
+        except BaseException:
+            lock.release()
+            raise
+        return run
+
+    @classmethod
+    def _load(cls, path: Path, config: TrainConfig, generations: int | None, lock: RunLock) -> Run:
+        ck_file = path / CHECKPOINT
+        ck = read_json_object(ck_file, required=False) if ck_file.exists() else None
+        done = 0
+        if ck is not None:
+            if ck.get("format") != CHECKPOINT_FORMAT:
+                raise MartaInputError(f"{ck_file} is not a Marta checkpoint ({CHECKPOINT_FORMAT})")
+            if ck.get("config_hash") != config.result_hash():
+                raise MartaInputError(
+                    f"{ck_file} belongs to a different run configuration than {path / CONFIG}; "
+                    "not resuming"
+                )
+            done = _ck_int(ck, "history_rows", ck_file)
         if generations is not None:
-            if generations < 1:
-                raise MartaInputError(f"--generations = {generations} must be >= 1")
-            config.generations = int(generations)
-        run = cls(path, config)
-        ck_file = path / "checkpoint.json"
-        if not ck_file.exists():
+            # GA: generation 0 is the initial population, so n generations mean n + 1 rows.
+            offset = 1 if config.optimizer == "ga" else 0
+            if generations + offset < done:
+                raise MartaInputError(
+                    f"--generations = {generations} is fewer than the {done - offset} this run "
+                    "has already done"
+                )
+            config = config.with_generations(generations)
+        run = cls(path, config, lock)
+        if ck is None:
             return run  # killed before the first generation was committed: start over
-        try:
-            ck = json.loads(ck_file.read_text())
-        except json.JSONDecodeError as e:
-            raise MartaInputError(
-                f"{ck_file} is corrupted (invalid JSON: {e}); not resuming"
-            ) from None
-        if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
-            raise MartaInputError(f"{ck_file} is not a Marta checkpoint ({CHECKPOINT_FORMAT})")
-        if ck.get("config_hash") != config.result_hash():
-            raise MartaInputError(
-                f"{ck_file} belongs to a different run configuration than {cfg_file}; not resuming"
-            )
         try:
             run.optimizer.load_state_dict(ck["optimizer"])
         except (StateMismatchError, KeyError, TypeError, ValueError) as e:
             raise MartaInputError(f"{ck_file} does not match its optimizer: {e}") from None
-        run.next_id = int(ck["next_genome_id"])
-        run.sim_seconds = float(ck["sim_seconds"])
-        run.wall_seconds = float(ck["wall_seconds"])
-        run.best = ck["best"]
-        run.history = _read_rows(path / "history.csv", int(ck["history_rows"]))
-        run.eval_rows = _read_rows(path / "evaluations.csv", int(ck["evaluation_rows"]))
+        run.next_id = _ck_int(ck, "next_genome_id", ck_file)
+        run.sim_seconds = _ck_float(ck, "sim_seconds", ck_file)
+        run.wall_seconds = _ck_float(ck, "wall_seconds", ck_file)
+        n_eval = _ck_int(ck, "evaluation_rows", ck_file)
+        if n_eval != run.next_id:
+            raise MartaInputError(
+                f"{ck_file}: evaluation_rows = {n_eval} differs from next_genome_id = {run.next_id}"
+            )
+        best = ck.get("best")
+        if not (best is None and n_eval == 0) and not (
+            isinstance(best, dict) and isinstance(best.get("fitness"), int | float)
+        ):
+            raise MartaInputError(f"{ck_file}: best = {best!r:.60} is not a best genome record")
+        run.best = best
+        run.history = _read_rows(path / HISTORY, done, len(HISTORY_COLUMNS))
+        run.eval_rows = _read_rows(
+            path / EVALUATIONS, n_eval, len(evaluation_columns(config.trials))
+        )
+        _clean_temps(path)
         if generations is not None:
-            atomic_write_json(cfg_file, {**raw, "generations": config.generations})
+            raw = read_json_object(path / CONFIG)
+            atomic_write_json(path / CONFIG, {**raw, "generations": config.generations})
         return run
 
     # ---------------------------------------------------------- the loop
@@ -300,26 +342,49 @@ class Run:
             The content of best.json.
         """
         opt = self.optimizer
-        while not opt.stop():
-            t0 = time.perf_counter()
-            genomes = opt.ask()
-            ids = list(range(self.next_id, self.next_id + len(genomes)))
-            results = evaluator.evaluate(ids, genomes)
-            fitness = np.array([r.fitness for r in results], dtype=np.float64)
-            opt.tell(genomes, fitness)
-            gen = len(self.history)  # 0-based; for the GA, 0 is the initial population
-            self.next_id += len(genomes)
-            for g, r in zip(genomes, results, strict=True):
-                self._record(gen, g, r)
-            self.wall_seconds += time.perf_counter() - t0
-            row = self._history_row(gen, fitness)
-            self._commit(gen)
-            if on_generation:
-                on_generation(dict(zip(HISTORY_COLUMNS, row, strict=True)))
+        try:
+            while not opt.stop():
+                t0 = time.perf_counter()
+                genomes = opt.ask()
+                ids = list(range(self.next_id, self.next_id + len(genomes)))
+                results = evaluator.evaluate(ids, genomes)
+                fitness = np.array([r.fitness for r in results], dtype=np.float64)
+                opt.tell(genomes, fitness)
+                gen = len(self.history)  # 0-based; for the GA, 0 is the initial population
+                self.next_id += len(genomes)
+                for g, r in zip(genomes, results, strict=True):
+                    self._record(gen, g, r)
+                self.wall_seconds += time.perf_counter() - t0
+                row = self._history_row(gen, fitness)
+                self._commit(gen)
+                if on_generation:
+                    on_generation(dict(zip(HISTORY_COLUMNS, row, strict=True)))
+        except KeyboardInterrupt:
+            self._status("interrupted", len(self.history) - 1)
+            raise
+        except BaseException:
+            self._status("failed", len(self.history) - 1)
+            raise
+        self._status("complete", len(self.history) - 1)
+        return self.best_gait()
+
+    def best_gait(self) -> dict[str, Any]:
+        """best.json: the best genome so far as a self-describing gait file (`marta.gait`)."""
+        if self.best is None:
+            return {}
+        rec = {k: v for k, v in self.best.items() if k not in ("experiment", "gains")}
+        return {
+            "format": GAIT_FORMAT,
+            "genome": rec.pop("genome"),
+            "experiment": self.config.experiment.to_dict(),
+            "fitness_name": self.config.fitness,
+            **rec,
+        }
+
+    def _status(self, state: str, generation: int) -> None:
         atomic_write_json(
-            self.path / "status.json", {"state": "complete", "generation": len(self.history) - 1}
+            self.path / STATUS, {"state": state, "generation": generation, "pid": os.getpid()}
         )
-        return self.best or {}
 
     def _record(self, gen: int, genome: np.ndarray, r: EvalResult) -> None:
         self.sim_seconds += r.sim_seconds
@@ -354,12 +419,10 @@ class Run:
                 "genome": genome_to_dict(genome),
                 "fitness": float(r.fitness),
                 "fitness_name": self.config.fitness,
-                "experiment": self.config.experiment["name"],
                 "genome_id": r.genome_id,
                 "generation": gen,
                 "trials": r.trials,
                 "mean": {k: _mean(r.trials, k) for k in ("dx_m", "dy_m", "time_s")},
-                "gains": self.config.experiment["controller"]["waist"]["gains"],
                 "run": {
                     "optimizer": self.config.optimizer,
                     "seed": self.config.seed,
@@ -390,13 +453,13 @@ class Run:
     def _commit(self, gen: int) -> None:
         p = self.path
         atomic_write_text(
-            p / "evaluations.csv", _csv_text(_eval_header(self.config.trials), self.eval_rows)
+            p / EVALUATIONS, _csv_text(evaluation_columns(self.config.trials), self.eval_rows)
         )
-        atomic_write_text(p / "history.csv", _csv_text(list(HISTORY_COLUMNS), self.history))
+        atomic_write_text(p / HISTORY, _csv_text(list(HISTORY_COLUMNS), self.history))
         if self.best is not None:
-            atomic_write_json(p / "best.json", self.best)
+            atomic_write_json(p / BEST, self.best_gait())
         atomic_write_json(
-            p / "checkpoint.json",
+            p / CHECKPOINT,
             {
                 "format": CHECKPOINT_FORMAT,
                 "config_hash": self.config.result_hash(),
@@ -410,10 +473,11 @@ class Run:
                 "optimizer": self.optimizer.state_dict(),
             },
         )
-        atomic_write_json(p / "status.json", {"state": "running", "generation": gen})
+        self._status("running", gen)
 
 
-def _read_rows(path: Path, n: int) -> list[list[str]]:
+def _read_rows(path: Path, n: int, width: int) -> list[list[str]]:
+    """The first `n` data rows of one of the run's CSVs, checked for shape."""
     if n == 0:
         return []
     try:
@@ -421,6 +485,20 @@ def _read_rows(path: Path, n: int) -> list[list[str]]:
             rows = list(csv.reader(f))[1:]
     except FileNotFoundError:
         raise MartaInputError(f"{path} is missing; cannot resume") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise MartaInputError(f"{path} cannot be read ({e}); cannot resume") from None
     if len(rows) < n:
         raise MartaInputError(f"{path} has {len(rows)} rows, the checkpoint expects {n}")
+    for k, row in enumerate(rows[:n]):
+        if len(row) != width:
+            raise MartaInputError(
+                f"{path}: row {k + 1} has {len(row)} fields, expected {width}; cannot resume"
+            )
     return rows[:n]
+
+
+def _clean_temps(path: Path) -> None:
+    """Remove temporary files that a killed writer left behind (never anything else)."""
+    for name in os.listdir(path):
+        if _is_own_temp(name) and any(name.startswith(f".{f}.") for f in RUN_FILES):
+            (path / name).unlink(missing_ok=True)

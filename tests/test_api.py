@@ -1,0 +1,106 @@
+"""The Python API: the README's and docs/api.md's examples run, and gaits replay exactly."""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import marta
+from marta.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _python_blocks(path: Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
+
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/api.md"])
+def test_documented_examples_run(doc, tmp_path, monkeypatch):
+    blocks = _python_blocks(ROOT / doc)
+    assert blocks, f"{doc} has no python examples"
+    monkeypatch.chdir(tmp_path)
+    env: dict = {}
+    for code in blocks:
+        exec(compile(code, doc, "exec"), env)  # noqa: S102 - our own documentation
+
+
+def test_one_liner_of_the_issue():
+    code = (
+        "import marta; g = marta.load_gait(); r = marta.walk(g, trials=1, seconds=2, seed=1); "
+        "print(r)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "WalkResult" in out.stdout
+
+
+def test_walk_matches_the_cli(capsys):
+    res = marta.walk(trials=2, seconds=3, seed=5, say=None)
+    assert main(["walk", "--trials", "2", "--seconds", "3", "--seed", "5", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == json.loads(json.dumps(res.to_dict()))
+
+
+GAINS = {"gains": {"waist_pitch": [1.7, 0.3, 0.02], "waist_roll": [0.4, 0.01, 0.03]}}
+
+
+@pytest.fixture(scope="module")
+def gains_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("gains")
+    g = d / "gains.json"
+    g.write_text(json.dumps(GAINS))
+    out = d / "run"
+    args = ["train", "--experiment", "EXP-05", "--population", "4", "--generations", "1",
+            "--trials", "2", "--seconds", "2", "--seed", "11", "--backend", "serial",
+            "--gains", str(g), "--quiet", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    return out
+
+
+def test_gains_are_in_the_gait_file(gains_run):
+    g = marta.load_gait(gains_run / "best.json")
+    assert g.migrated == ""
+    assert g.experiment.controller.waist.gain("waist_pitch") == (1.7, 0.3, 0.02)
+
+
+def test_walk_replays_a_run_bit_for_bit(gains_run, capsys):
+    best = json.loads((gains_run / "best.json").read_text())
+    assert main(["walk", "--genome", str(gains_run / "best.json"), "--replay", "--json"]) == 0
+    walked = json.loads(capsys.readouterr().out)
+    keys = ("seed", "dx_m", "dy_m", "time_s", "fell", "fitness")
+    assert [{k: t[k] for k in keys} for t in walked["trials"]] == [
+        {k: t[k] for k in keys} for t in best["trials"]
+    ]
+    assert "overrides" not in walked
+
+
+def test_report_replays_the_same_trial(gains_run):
+    from marta.report.build import replay_best
+
+    log = replay_best(gains_run)
+    best = json.loads((gains_run / "best.json").read_text())
+    ref = np.asarray(log["ref_xy"])
+    assert float(ref[-1, 0] - ref[0, 0]) == pytest.approx(best["trials"][0]["dx_m"], abs=1e-3)
+
+
+def test_override_is_explicit_and_reported(gains_run, capsys):
+    argv = ["walk", "--genome", str(gains_run), "--experiment", "EXP-01", "--trials", "1",
+            "--seconds", "1", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert out["experiment"] == "EXP-01" and out["overrides"]
+    assert "override: experiment EXP-01" in captured.err
+
+
+def test_train_api_returns_a_result(tmp_path):
+    run = marta.train("ROBUST", tmp_path / "r", population=4, generations=1, trials=1,
+                      seconds=1, backend="serial", progress=False, say=None)  # fmt: skip
+    assert run.config.fitness == "FF5"  # the experiment's fitness, not a default
+    assert run.evaluations == 4 + round(0.8 * 4) and run.gait.label == "ROBUST"
+    cfg = json.loads((tmp_path / "r" / "config.json").read_text())
+    assert cfg["fitness"] == "FF5" and cfg["backend"] == "serial"
