@@ -8,10 +8,19 @@ STAMP := $(VENV)/.installed
 
 # Makefile is a prerequisite too: the install line (extras) lives here. The ray extra makes
 # `make test` run the Ray backend tests, the two-node cluster one included.
+# A half-built .venv (interrupted venv creation or install, a moved checkout, a removed
+# system Python) is detected by its pip not running, and rebuilt from scratch. The stamp is
+# written only after the install succeeded, so a failed install is retried on the next run.
 $(STAMP): pyproject.toml Makefile
-	test -d $(VENV) || $(PY) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[dev,ray]"
+	@if ! $(BIN)/python -m pip --version >/dev/null 2>&1; then \
+		echo "creating $(VENV) (none, or a broken one)"; \
+		rm -rf $(VENV); \
+		$(PY) -m venv $(VENV) || { rm -rf $(VENV); \
+			echo "error: '$(PY) -m venv' failed: apt-get install python3-venv" >&2; exit 1; }; \
+	fi
+	rm -f $(STAMP)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[dev,ray]"
 	touch $(STAMP)
 
 demo: $(STAMP)

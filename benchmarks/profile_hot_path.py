@@ -31,8 +31,10 @@ from marta.bench import BENCH_EXPERIMENT, BENCH_GENOME
 from marta.control.tfs import genome_from_dict
 from marta.experiments import get_experiment
 from marta.rollout import make_controller, run_trial
-from marta.sim import _AUTORESET_OFF, Simulator
+from marta.sim import Simulator
 
+# The same flag test as `Simulator.step` (this profiler mirrors its private parts on purpose).
+_AUTORESET_OFF = int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 PARTS = ("controller", "checks_in", "physics", "checks_out", "sensors", "fall")
 
 
@@ -61,7 +63,7 @@ def _loop(sim, ctrl, state, n, times, pc) -> None:
             raise RuntimeError("bad targets")
         sim._ctrl_in[:] = targets
         t2 = pc()
-        sim._physics()
+        sim.step_physics()
         t3 = pc()
         if sim._warn_numbers.tolist() != sim._warn_all0:
             sim._check_divergence()
@@ -92,19 +94,19 @@ def physics_only(seconds: float, seed: int = 0) -> dict[str, float]:
     nstep = sim.config.substeps
     pc = time.perf_counter
     out = {}
-    for name in ("mj_step(nstep)", "Simulator._physics"):
+    for name in ("mj_step(nstep)", "Simulator.step_physics"):
         sim.reset(seed)
         ts = np.zeros(len(targets))
         for k, row in enumerate(targets):
             d.ctrl[:] = row
             t0 = pc()
-            if name == "Simulator._physics":
-                sim._physics()
+            if name == "Simulator.step_physics":
+                sim.step_physics()
             else:
                 mujoco.mj_step(m, d, nstep=nstep)
             ts[k] = pc() - t0
         out[name] = float(np.median(ts)) * 1e6
-    mujoco.mj_resetDataKeyframe(m, d, sim._home_key)
+    mujoco.mj_resetDataKeyframe(m, d, sim.home_key)
     mujoco.mj_forward(m, d)
     d.ctrl[:] = sim.home_targets
     ts = np.zeros(len(targets))
@@ -133,7 +135,7 @@ def main() -> None:
     print("physics alone on the same trajectory (targets replayed) [us per control step]:")
     for k, v in phys.items():
         print(f"  {k:20s} {v:8.2f}")
-    own = phys["Simulator._physics"]
+    own = phys["Simulator.step_physics"]
     print(f"python / physics                         = {python / own:.3f}")
     print(f"closed loop / its physics (same stepping) = {own / total:.3f}")
     print(f"closed loop / mj_step(nstep) same trajectory = {phys['mj_step(nstep)'] / total:.3f}")

@@ -79,7 +79,7 @@ def test_walk_replays_a_run_bit_for_bit(gains_run, capsys):
 
 
 def test_report_replays_the_same_trial(gains_run):
-    from marta.report.build import replay_best
+    from marta.reporting.build import replay_best
 
     log = replay_best(gains_run)
     best = json.loads((gains_run / "best.json").read_text())

@@ -18,15 +18,20 @@ from marta import robot
 from marta.bench import (
     BENCH_GENOME,
     STANDING_GENOME,
+    THESIS_GENOMES,
     WORKLOADS,
+    BenchResult,
     _home,
     _solver_iterations,
     _workload,
+    check_backends,
     run_bench,
 )
 from marta.control.decoupled import _DST, _SIGN, _SRC
-from marta.control.tfs import genome_from_dict
+from marta.control.tfs import LOWER, UPPER, genome_from_dict
+from marta.errors import MartaInputError
 from marta.experiments import get_experiment
+from marta.optim import make_optimizer
 from marta.rollout import make_controller, run_trial, trial_seed
 from marta.sim import (
     ENCODER_RESOLUTION_RAD,
@@ -35,8 +40,8 @@ from marta.sim import (
     SimConfig,
     Simulator,
     StateReads,
-    _ImuEuler,
 )
+from marta.sim.sensors import ImuEuler
 
 HAS_RAY = importlib.util.find_spec("ray") is not None
 
@@ -44,7 +49,8 @@ HAS_RAY = importlib.util.find_spec("ray") is not None
 # ------------------------------------------------------------------ run_bench
 @pytest.fixture(scope="module")
 def bench():
-    return run_bench(quick=True, max_workers=2, backends="process,ray" if HAS_RAY else "process")
+    res = run_bench(quick=True, max_workers=2, backends="process,ray" if HAS_RAY else "process")
+    return res.to_dict()
 
 
 def _positive(x) -> bool:
@@ -90,6 +96,69 @@ def test_run_bench_quick_reports_positive_figures(bench):
     assert 0.0 < proj["early_stop_fraction"] <= 1.0
     assert bench["machine"]["cpu_count"] >= 1
     assert bench["versions"]["mujoco"] == mujoco.__version__
+
+
+def test_unknown_backend_is_refused_before_any_measurement(monkeypatch):
+    import marta.bench as bench_mod
+
+    def boom(*args, **kwargs):
+        raise AssertionError("measured before validating --backends")
+
+    monkeypatch.setattr(bench_mod, "hot_path", boom)
+    with pytest.raises(MartaInputError, match="'gpu'; allowed: process, ray, serial"):
+        run_bench(quick=True, backends="process,gpu")
+    with pytest.raises(MartaInputError, match="workers"):
+        run_bench(quick=True, max_workers=0, backends="")
+    assert check_backends(" process, ,ray") == ["process", "ray"]
+
+
+def test_thesis_budget_comes_from_the_optimizer():
+    ga = make_optimizer("ga", LOWER, UPPER, seed=0, population=100, generations=80)
+    assert THESIS_GENOMES == ga.planned_evaluations == 6500
+
+
+def test_bench_result_to_dict_keeps_the_json_layout():
+    sc = {
+        "process": {
+            "evals_per_s": {"1": 2.0, "2": 3.6},
+            "scaling_efficiency": {"1": 1.0, "2": 0.9},
+            "cpu_efficiency": {"1": 1.0, "2": 0.95},
+        },
+        "ray": {"skipped": "install the ray extra"},
+    }
+    res = BenchResult(
+        quick=True,
+        experiment="EXP-05",
+        hot_path={"raw_steps_per_s": 1.0, "closed_loop_ratio": 0.97},
+        scaling=sc,
+        eval_spec={"trials": 1, "seconds": 3.0},
+        projected_thesis={"genomes": THESIS_GENOMES},
+        machine={"cpu_count": 2},
+        versions={"mujoco": mujoco.__version__},
+        wall_s=1.5,
+    )
+    d = res.to_dict()
+    assert list(d) == [
+        "quick",
+        "experiment",
+        "raw_steps_per_s",
+        "closed_loop_ratio",
+        "evals_per_s",
+        "scaling_efficiency",
+        "scaling_efficiency_at_2",
+        "cpu_efficiency",
+        "scaling",
+        "eval_spec",
+        "projected_thesis",
+        "machine",
+        "versions",
+        "wall_s",
+    ]
+    assert d["evals_per_s"] == {"process": {"1": 2.0, "2": 3.6}}
+    assert d["scaling_efficiency_at_2"] == {"process": 0.9}
+    assert res.closed_loop_ratio == 0.97
+    with pytest.raises(AttributeError):
+        res.quick = False
 
 
 def test_bench_genomes_are_inside_table6():
@@ -150,7 +219,7 @@ def test_imu_euler_bit_identical_to_vectorised_reference():
     rng = np.random.default_rng(0)
     quat = np.zeros((4, 4))
     out = np.zeros((4, 3))
-    euler = _ImuEuler(quat, out)
+    euler = ImuEuler(quat, out)
     s = math.sqrt(0.5)
     special = np.array([[1, 0, 0, 0], [s, 0, s, 0], [s, 0, -s, 0], [0, 1, 0, 0]], float)
     for k in range(3000):

@@ -22,12 +22,13 @@ class _Refs(HTMLParser):
 
 
 def _gl_available() -> bool:
-    from marta.report.video import RenderUnavailable, ensure_gl
+    from marta.errors import MartaInputError
+    from marta.reporting.video import require_gl
 
     try:
-        ensure_gl()
+        require_gl()
         return True
-    except RenderUnavailable:
+    except MartaInputError:
         return False
 
 
@@ -66,7 +67,13 @@ def test_report_after_tiny_run(run_dir, capsys):
     video = _gl_available()
     args = ["report", str(run_dir), "--json"] + ([] if video else ["--no-video"])
     assert main(args) == 0
-    page = Path(json.loads(capsys.readouterr().out)["report"])
+    captured = capsys.readouterr()
+    page = Path(json.loads(captured.out)["report"])
+    # One progress line per stage on stderr: the replay, the figures (and the video).
+    assert "report: replaying the best genome" in captured.err
+    assert "report: writing the figures" in captured.err
+    if video:
+        assert "report: rendering best.mp4" in captured.err
     assert page == run_dir / "report.html"
     p = _Refs()
     p.feed(page.read_text())

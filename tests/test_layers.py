@@ -74,7 +74,7 @@ def test_no_import_circles():
         ("marta.optim", ("marta.sim", "marta.control", "marta.rollout", "marta.evaluation")),
         ("marta.sim", ("marta.control", "marta.rollout", "marta.experiments")),
         ("marta.rollout", ("marta.evaluation", "marta.runs", "marta.api", "marta.cli")),
-        ("marta.evaluation", ("marta.runs", "marta.api", "marta.cli", "marta.report")),
+        ("marta.evaluation", ("marta.runs", "marta.api", "marta.cli", "marta.reporting")),
         ("marta.api", ("marta.cli",)),
     ],
 )

@@ -1,9 +1,10 @@
-"""Tests of marta.report: figures, HTML report, comparison tables and video."""
+"""Tests of marta.reporting: figures, HTML report, comparison tables and video."""
 
 from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -16,8 +17,9 @@ import pytest
 from matplotlib.image import imread
 
 from marta.errors import MartaInputError
-from marta.report import html as report_html
-from marta.report import plots, video
+from marta.reporting import html as report_html
+from marta.reporting import plots, video
+from marta.rundir import HISTORY_COLUMNS, RunDir, read_history
 
 GENES = ("T", "D_plus", "A_plvP", "O_plvP", "A_plvR", "t2_plvR", "C_knP", "O_knP", "t2_knP")
 JOINTS = (
@@ -131,6 +133,7 @@ def make_trial_log(n: int = N_SAMPLES) -> dict[str, np.ndarray]:
         "foot_pos": foot_pos,
         "ref_xy": foot_pos[:, :, :2].mean(axis=1),
         "trunk_rpy": 0.02 * rng.standard_normal((n, 3)),
+        "tilt_deg": np.abs(np.degrees(0.02 * rng.standard_normal(n))),
         "waist_q": waist_q,
         "waist_target": waist_target,
         "q": q,
@@ -142,7 +145,7 @@ def make_trial_log(n: int = N_SAMPLES) -> dict[str, np.ndarray]:
 def make_run_dir(
     path: Path, *, seed: int = 100, optimizer: str = "ga", log: bool = True, generations: int = 12
 ) -> Path:
-    """A synthetic but well-formed run directory (DESIGN.md §5)."""
+    """A synthetic but well-formed run directory (the `marta.rundir` format)."""
     path.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     config = {
@@ -166,7 +169,7 @@ def make_run_dir(
     (path / "config.json").write_text(json.dumps(config))
     with (path / "history.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(plots.HISTORY_COLUMNS)
+        w.writerow(HISTORY_COLUMNS)
         best = 0.0
         for g in range(generations):
             mean = 2.0 * (1 - np.exp(-g / 4)) + 0.1 * rng.standard_normal()
@@ -295,17 +298,20 @@ def test_load_trial_log_roundtrip_and_validation(tmp_path, trial_log):
         plots.load_trial_log(tmp_path / "absent.npz")
 
 
-def test_load_history_requires_columns(tmp_path):
-    (tmp_path / "h.csv").write_text("generation,best\n0,1\n")
-    with pytest.raises(MartaInputError, match="mean"):
-        plots.load_history(tmp_path / "h.csv")
+def test_trial_log_needs_every_rollout_key(tmp_path, trial_log):
+    from marta.rollout import TRIAL_LOG_KEYS
+
+    assert set(TRIAL_LOG_KEYS) <= set(trial_log)
+    np.savez(tmp_path / "no_tilt.npz", **{k: v for k, v in trial_log.items() if k != "tilt_deg"})
+    with pytest.raises(MartaInputError, match="tilt_deg"):
+        plots.load_trial_log(tmp_path / "no_tilt.npz")
 
 
 # --------------------------------------------------------------------------- plots
 
 
 def test_plots_come_out_with_their_pixel_size(tmp_path, run_dir, trial_log):
-    history = plots.load_history(run_dir / "history.csv")
+    history = read_history(run_dir / "history.csv")
     outputs = {
         plots.plot_fitness_history(history, tmp_path / "history.png"): (450, 900),
         plots.plot_foot_trajectories(trial_log, tmp_path / "feet.png"): (700, 1000),
@@ -337,7 +343,7 @@ def test_plots_leave_pyplot_alone():
 
     backend = matplotlib.get_backend()
     code = (
-        "import sys, matplotlib; import marta.report.plots; "
+        "import sys, matplotlib; import marta.reporting.plots; "
         "sys.exit('matplotlib.pyplot' in sys.modules)"
     )
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
@@ -409,9 +415,9 @@ def test_report_without_log_or_video(tmp_path):
 def test_not_a_run_dir(tmp_path):
     with pytest.raises(MartaInputError, match="not a run directory"):
         report_html.write_report(tmp_path)
-    (tmp_path / "history.csv").write_text(",".join(plots.HISTORY_COLUMNS) + "\n")
+    (tmp_path / "history.csv").write_text(",".join(HISTORY_COLUMNS) + "\n")
     with pytest.raises(MartaInputError, match="best.json"):
-        report_html.load_run(tmp_path)
+        report_html.write_report(tmp_path)
     with pytest.raises(MartaInputError):
         report_html.compare_runs([tmp_path / "nope"])
 
@@ -594,3 +600,96 @@ def test_ensure_gl_probes_in_order_and_explains_failure(monkeypatch):
         video.ensure_gl()
     monkeypatch.setenv("MUJOCO_GL", "egl")
     assert video.ensure_gl() == "egl"  # an explicit choice is respected, not probed
+
+
+# --------------------------------------------------------------------------- run reader
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_dead_running_run_shows_stopped(tmp_path):
+    run = make_run_dir(tmp_path / "stale", log=False, generations=3)
+    (run / "status.json").write_text(
+        json.dumps({"state": "running", "generation": 2, "pid": _dead_pid()})
+    )
+    assert RunDir.read(run).state == "stopped"
+    page = report_html.write_report(run).read_text()
+    assert "stopped (generation 2)" in page and ">running" not in page
+
+
+def test_compare_counts_only_committed_rows(tmp_path):
+    run = make_run_dir(tmp_path / "cut", log=False, generations=8)
+    # The checkpoint was written after generation 5: rows 6-8 are an interrupted generation.
+    (run / "checkpoint.json").write_text(json.dumps({"history_rows": 5, "evaluation_rows": 30}))
+    _, rows = report_html.compare_runs([run])
+    assert rows[0]["generations"] == 5
+    assert rows[0]["evaluations"] == 100  # history row 5, not row 8
+    page = report_html.write_report(run).read_text()
+    assert "30 genomes evaluated" in page
+
+
+# --------------------------------------------------------------------------- OpenGL
+
+
+def test_require_gl_is_one_line_with_the_install_line(monkeypatch):
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    monkeypatch.setattr(video, "_backend_works", lambda backend: False)
+    with pytest.raises(MartaInputError) as info:
+        video.require_gl()
+    msg = str(info.value)
+    assert len(msg.splitlines()) == 1
+    assert "apt-get install libegl1 libopengl0 libgl1-mesa-dri" in msg and "libosmesa6" in msg
+    monkeypatch.setattr(video, "_backend_works", lambda backend: backend == "osmesa")
+    video.require_gl()  # the second backend is enough
+
+
+def test_require_gl_names_a_bad_mujoco_gl(monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", "invalid")
+    with pytest.raises(MartaInputError, match="MUJOCO_GL=invalid") as info:
+        video.require_gl()
+    assert len(str(info.value).splitlines()) == 1
+
+
+def test_bad_mujoco_gl_does_not_break_importing_the_report_modules():
+    code = "import marta.reporting.video, marta.reporting.html, marta.reporting.plots, marta.progress"
+    env = {**os.environ, "MUJOCO_GL": "invalid"}
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, check=False)
+    assert proc.returncode == 0, proc.stderr.decode()[-2000:]
+
+
+def test_failed_encode_leaves_no_file(tmp_path, trial_log, monkeypatch):
+    import imageio_ffmpeg
+    import mujoco
+
+    # A stand-in worker that streams black frames, so no OpenGL is needed ...
+    monkeypatch.setattr(
+        video,
+        "_WORKER_CMD",
+        "import sys\nw = sys.stdout.buffer\ntry:\n    while True: w.write(bytes(65536))\n"
+        "except (BrokenPipeError, OSError):\n    pass",
+    )
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+
+    # ... and an ffmpeg that runs out of disk on the third frame.
+    def full_disk(path, *args, **kwargs):
+        Path(path).write_bytes(b"half a video")
+        yield
+        for _ in range(2):
+            yield
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(imageio_ffmpeg, "write_frames", full_disk)
+    model = mujoco.MjModel.from_xml_string(TINY_MJCF)
+    out = tmp_path / "v" / "best.mp4"
+    with pytest.raises(OSError, match="No space"):
+        video.render_video(model, trial_log["qpos"], trial_log["t"], out, width=64, height=48)
+    assert list(out.parent.iterdir()) == []
+    out.write_bytes(b"the previous video")
+    with pytest.raises(OSError, match="No space"):
+        video.render_video(model, trial_log["qpos"], trial_log["t"], out, width=64, height=48)
+    assert out.read_bytes() == b"the previous video"
+    assert [p.name for p in out.parent.iterdir()] == ["best.mp4"]

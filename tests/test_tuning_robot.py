@@ -18,7 +18,7 @@ from marta.sim import PerturbationConfig, Simulator
 
 @pytest.fixture(scope="module")
 def zn_ultimate(sim):
-    return tr.tune("zn-ultimate", "waist_pitch", progress=False, sim=sim)
+    return tr.tune("zn-ultimate", "waist_pitch", progress=False, sim=sim).to_dict()
 
 
 def test_zn_ultimate_table2_rule_exactly(zn_ultimate):
@@ -48,7 +48,7 @@ def test_p_loop_at_ku_does_not_need_a_fall(sim, zn_ultimate):
 
 
 def test_zn_step_standard_rule_exactly(sim):
-    r = tr.tune("zn-step", "waist_pitch", progress=False, sim=sim)
+    r = tr.tune("zn-step", "waist_pitch", progress=False, sim=sim).to_dict()
     assert r["method"] == "zn-step" and r["found"]
     L, T, K = r["L"], r["T"], r["K"]
     assert L > 0 and T > 0 and K > 0
@@ -59,10 +59,12 @@ def test_zn_step_standard_rule_exactly(sim):
     assert "K L" in r["rule"]  # the output says the rule is divided by the plant gain
 
 
-def test_qlearning_two_episodes_and_files(sim, tmp_path):
+def test_qlearning_two_episodes_and_files(sim, tmp_path, capsys):
     out = tmp_path / "gains.json"
-    r = tr.tune("qlearning", "waist_pitch", episodes=2, seed=3, out=out, progress=False, sim=sim)
+    res = tr.tune("qlearning", "waist_pitch", episodes=2, seed=3, out=out, progress=True, sim=sim)
+    r = res.to_dict()
     assert r["method"] == "qlearning" and r["episodes"] == 2
+    assert res.gains.as_tuple() == (r["kp"], r["ki"], r["kd"]) and res.out == str(out)
     for k in ("kp", "ki", "kd"):
         assert np.isfinite(r[k]) and r[k] >= 0
     assert r["start"]["source"] == "zn-ultimate"
@@ -76,12 +78,28 @@ def test_qlearning_two_episodes_and_files(sim, tmp_path):
         rows = list(csv.reader(fh))
     assert rows[0] == ["episode", "return", "best_reward", "kp", "ki", "kd"]
     assert len(rows) == 3
+    assert doc["result"] == {k: v for k, v in r.items() if k not in ("curve", "out")}
+    err = capsys.readouterr().err
+    # A line per stage, and the episodes counted (a pipe gets lines, not a tqdm bar).
+    assert "tune: zn-ultimate waist_pitch" in err and "tune: qlearning waist_pitch" in err
+    assert "qlearning waist_pitch: 2/2 episode (100 %)" in err
+
+
+def test_tune_result_is_frozen_and_keeps_the_json_order(zn_ultimate, sim):
+    res = tr.tune("zn-step", "waist_roll", progress=False, sim=sim)
+    with pytest.raises(AttributeError):
+        res.kp = 0.0
+    d = res.to_dict()
+    assert list(d)[:7] == ["method", "joint", "kp", "ki", "kd", "found", "reason"]
+    assert list(d)[-2:] == ["units", "table7"]  # no thesis_qlearning off waist_pitch
+    assert list(zn_ultimate)[-3:] == ["units", "table7", "thesis_qlearning"]
+    json.dumps(d, allow_nan=False)
 
 
 def test_bad_inputs_raise():
     with pytest.raises(MartaInputError):
         tr.tune("pso")
-    with pytest.raises(MartaInputError):
+    with pytest.raises(MartaInputError, match="not a waist DOF; allowed: waist_roll"):
         tr.tune("zn-step", "left_knee_pitch")
     with pytest.raises(MartaInputError):
         tr.tune("qlearning", episodes=0)

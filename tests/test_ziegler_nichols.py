@@ -282,3 +282,24 @@ def test_fit_bad_arrays_raise_input_error():
         fit_step_response(np.zeros(20), np.zeros(20), 1.0)
     with pytest.raises(MartaInputError):
         fit_step_response(np.arange(20.0), np.zeros(20), 0.0)
+
+
+def test_time_constants_use_the_one_pid_conversion(monkeypatch):
+    """`PIDGains.from_time_constants` is `gains_from_standard`, with kp's sign carried."""
+    import marta.tuning.ziegler_nichols as zn
+    from marta.control.pid import gains_from_standard
+
+    g = PIDGains.from_time_constants(1.7, ti=0.31, td=0.047)
+    assert g.as_tuple() == gains_from_standard(1.7, 0.31, 0.047)
+    neg = PIDGains.from_time_constants(-1.7, ti=0.31, td=0.047)
+    assert neg.as_tuple() == tuple(-x for x in g.as_tuple())
+    assert PIDGains.from_time_constants(2.0).as_tuple() == (2.0, 0.0, 0.0)
+    calls = []
+
+    def spy(kp, ti, td):
+        calls.append((kp, ti, td))
+        return gains_from_standard(kp, ti, td)
+
+    monkeypatch.setattr(zn, "gains_from_standard", spy)
+    zn.zn_ultimate_rule(10.0, 0.2)
+    assert calls == [(6.0, 0.1, 0.025)]

@@ -307,7 +307,7 @@ def walk(
         log=first_log if log else None,
     )
     if video_path is not None and first_log is not None:
-        from marta.report.video import render_trial_video
+        from marta.reporting.video import render_trial_video
         from marta.rollout import save_log
 
         render_trial_video(first_log, video_path, label=exp.name)
@@ -338,7 +338,8 @@ def _video_paths(video: str | os.PathLike[str] | None) -> tuple[Path | None, Pat
     """The video and its log's paths, checked before any trial runs."""
     if video is None:
         return None, None
-    from marta.report.video import require_gl
+    from marta.reporting.video import require_gl
+    from marta.rollout import is_trial_log
 
     path = Path(video)
     if path.suffix.lower() != ".mp4":
@@ -346,8 +347,13 @@ def _video_paths(video: str | os.PathLike[str] | None) -> tuple[Path | None, Pat
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
         raise MartaInputError(f"--video {path}: {parent} is not a writable directory")
+    log = path.with_suffix(".npz")
+    if log.exists() and not is_trial_log(log):
+        raise MartaInputError(
+            f"--video {path}: its log {log} would overwrite a file marta did not write"
+        )
     require_gl()
-    return path, path.with_suffix(".npz")
+    return path, log
 
 
 @dataclass
@@ -735,7 +741,7 @@ def report(
     Returns:
         The report's path.
     """
-    from marta.report.build import build_report
+    from marta.reporting.build import build_report
 
     return build_report(Path(path), video=video, seconds=seconds)
 
@@ -744,7 +750,7 @@ def compare(
     paths: Sequence[str | os.PathLike[str]], out: str | os.PathLike[str] = "."
 ) -> tuple[str, list[dict[str, Any]], dict[str, Path]]:
     """Compare run directories: markdown table, rows, and the files written in `out`."""
-    from marta.report.html import compare_runs, write_comparison
+    from marta.reporting.html import compare_runs, write_comparison
 
     dirs = [Path(d) for d in paths]
     md, rows = compare_runs(dirs)

@@ -1,29 +1,23 @@
 """`marta bench`: physics limit, closed-loop cost, evaluator scaling, thesis wall time.
 
-Everything is measured in one run and every ratio is taken between numbers measured side by
-side, because the machines this runs on are shared and noisy:
+Everything is measured in one run, and every ratio is taken between numbers measured side by
+side (the loops alternate, ``repeats`` times), because shared machines are noisy:
 
 * raw ``mj_step`` steps/s of the scene at ``home`` (``mj_step(nstep)`` per control period,
-  constant ``ctrl``, no Python per physics step): the physics limit;
-* closed-loop steps/s: `rollout.run_trial` with the EXP-05 controller (waist PID on three
-  axes + TFS + ankle strategy, every part of it run every control step) on
-  `STANDING_GENOME` with clean sensors, a robot that stands at home, so that its physics is
-  the raw figure's own (checked: its targets replayed run at raw speed). Their ratio,
-  ``closed_loop_ratio``, is what the controller, sensors and checks cost;
+  constant ``ctrl``): the physics limit;
+* closed-loop steps/s: `rollout.run_trial` with the whole EXP-05 controller on
+  `STANDING_GENOME` with clean sensors, whose physics is the raw figure's own, so
+  ``closed_loop_ratio`` is what the controller, sensors and checks cost;
 * the same for a stepping genome (`BENCH_GENOME`) under EXP-05's perturbations, against raw
   ``mj_step`` replaying its own trajectory (``stepping_ratio_same_trajectory``) and against
-  the idle robot (``stepping_ratio_to_raw``). A moving robot's contacts need ~2.3 Newton
-  iterations per physics step against ~1 standing still, so its physics alone runs at ~0.88
-  of the idle figure (``stepping_physics_ratio_to_raw``): that comparison mixes two physics
-  workloads and no controller could bring it to 1. Every robot is checked to stay up on
-  every repetition (a fallen robot is cheaper to simulate and would flatter the numbers);
-* the loops are measured alternately ``repeats`` times; a ratio is best ÷ best (the
-  least-disturbed run of each) from per-thread CPU time, the median of the paired ratios is
-  reported beside it;
-* evaluations/s with 1..N workers on the process pool and on Ray, on one fixed batch (the
-  stepping genome under different genome ids, so every genome gets its own seeded trial and
-  all cost the same), and the scaling efficiency evals/s(N) / (N · evals/s(1));
-* the projected wall time of the thesis protocol (100 + 80·80 genomes × 3 trials × 35 s).
+  the idle robot (``stepping_ratio_to_raw``, which also contains the dearer contact physics
+  of a moving robot: ``stepping_physics_ratio_to_raw``). Every robot must stay up on every
+  repetition (a fallen robot is cheaper to simulate and would flatter the numbers);
+* ratios are best ÷ best (the least-disturbed run of each) from per-thread CPU time, with
+  the median of the paired ratios beside them;
+* evaluations/s with 1..N workers per backend on one fixed batch, and the scaling efficiency
+  evals/s(N) / (N · evals/s(1));
+* the projected wall time of the thesis protocol (`THESIS_GENOMES` × 3 trials × 35 s).
 """
 
 from __future__ import annotations
@@ -34,15 +28,18 @@ import platform
 import statistics
 import sys
 import time
-from collections.abc import Callable
-from dataclasses import replace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
 
-import mujoco
 import numpy as np
 
+from marta._mujoco import mujoco
 from marta.control.tfs import LOWER, UPPER, genome_from_dict
-from marta.evaluators import EvalSpec, Evaluator, ProcessEvaluator
+from marta.errors import MartaInputError
+from marta.evaluation import BACKENDS, EvalSpec, Evaluator, ProcessEvaluator, make_evaluator
 from marta.experiments import Experiment, get_experiment
+from marta.optim import make_optimizer
 from marta.rollout import run_trial, trial_seed
 from marta.sim import PerturbationConfig, Simulator
 
@@ -76,12 +73,15 @@ STANDING_GENOME: dict[str, float] = {
     "t2_knP": 0.0,
 }
 BENCH_EXPERIMENT = "EXP-05"
-#: The thesis protocol (§6.4.1): initial population + generations × children.
-THESIS_GENOMES = 100 + 80 * 80
+#: The thesis protocol (§6.4.1): the GA's planned evaluations at population 100, 80
+#: generations (the budget formula lives in the optimizer only).
+THESIS_GENOMES: int = make_optimizer(
+    "ga", LOWER, UPPER, seed=0, population=100, generations=80
+).planned_evaluations
 THESIS_TRIALS = 3
 THESIS_SECONDS = 35.0
 
-#: Sizes of the two modes: quick finishes in well under a minute on 2 cores.
+#: Sizes of the two modes (quick is meant for tests and smoke checks).
 _SIZES = {
     True: {"hot_seconds": 5.0, "repeats": 7, "batch_per_worker": 4, "eval_seconds": 3.0,
            "scaling_repeats": 2, "early_stop_genomes": 8},
@@ -114,7 +114,7 @@ class _Clock:
 
 def _home(sim: Simulator) -> None:
     m, d = sim.model, sim.data
-    mujoco.mj_resetDataKeyframe(m, d, sim._home_key)
+    mujoco.mj_resetDataKeyframe(m, d, sim.home_key)
     mujoco.mj_forward(m, d)
     d.ctrl[:] = sim.home_targets
 
@@ -171,7 +171,7 @@ def replay_rate(
     m, d = sim.model, sim.data
     nstep = sim.config.substeps
     step = mujoco.mj_step
-    physics = sim._physics
+    physics = sim.step_physics
     ctrl = d.ctrl
     sim.reset(seed)
     with _Clock() as c:
@@ -229,8 +229,8 @@ def closed_loop_rate(
 
 #: The hot-path workloads: (genome, whether the experiment's perturbations are on).
 #: "standing" is the headline: the EXP-05 controller on a robot standing at home with clean
-#: sensors, so its physics is the raw figure's own (its replay runs at raw speed, ~1.0 Newton
-#: iterations per step) and closed ÷ raw is what the controller, sensors and checks cost.
+#: sensors, so its physics is the raw figure's own and closed ÷ raw is what the controller,
+#: sensors and checks cost.
 #: "stepping" and "standing_noisy" carry the EXP-05 perturbations (0.2° IMU noise makes the
 #: waist PIDs move every step): their physics is dearer than the idle robot's, so each is also
 #: compared with raw ``mj_step`` replaying its own trajectory.
@@ -449,7 +449,7 @@ def evals_per_s(
     for n in workers:
         with make(n) as ev:
             _warm(ev, n)
-            pids = _worker_pids(ev)
+            pids = ev.worker_pids()
             best = math.inf
             cpu0 = _cpu_seconds(pids)
             for _ in range(repeats):
@@ -471,15 +471,6 @@ def evals_per_s(
         out["evals_per_cpu_s"] = cpu_rates
         out["cpu_efficiency"] = {k: v / cpu_rates["1"] for k, v in cpu_rates.items()}
     return out
-
-
-def _worker_pids(ev: Evaluator) -> list[int]:
-    pool = getattr(ev, "_pool", None)  # ProcessEvaluator
-    if pool is not None:
-        return [p.pid for p in getattr(pool, "_processes", {}).values()]
-    if getattr(ev, "backend", "") == "ray":
-        return ev.worker_pids()  # type: ignore[attr-defined]
-    return []
 
 
 def _cpu_seconds(pids: list[int]) -> float | None:
@@ -516,8 +507,38 @@ def worker_counts(max_workers: int) -> list[int]:
     return [*counts, max_workers]
 
 
+def check_backends(backends: str | Sequence[str]) -> list[str]:
+    """Parse and validate evaluator backend names before anything is measured.
+
+    Args:
+        backends: Comma-separated names (``"process,ray"``) or a sequence of names; empty
+            entries are dropped.
+
+    Returns:
+        The names, in order.
+
+    Raises:
+        MartaInputError: A name is not in `marta.evaluation.BACKENDS` (the message lists
+            the allowed ones).
+    """
+    items = backends.split(",") if isinstance(backends, str) else list(backends)
+    names = [b.strip() for b in items if b and b.strip()]
+    unknown = [b for b in names if b not in BACKENDS]
+    if unknown:
+        raise MartaInputError(
+            f"--backends: unknown backend {', '.join(map(repr, unknown))}; "
+            f"allowed: {', '.join(BACKENDS)}"
+        )
+    return names
+
+
 def scaling(backends: list[str], max_workers: int, quick: bool) -> dict:
-    """Evaluations/s for 1..max_workers workers per backend (see `evals_per_s`)."""
+    """Evaluations/s for 1..max_workers workers per backend (see `evals_per_s`).
+
+    Raises:
+        MartaInputError: An unknown backend name (checked before any measurement).
+    """
+    backends = check_backends(backends)
     sz = _SIZES[quick]
     exp = get_experiment(BENCH_EXPERIMENT)
     spec = EvalSpec.make(exp, exp.fitness, 1, sz["eval_seconds"], 1)
@@ -536,7 +557,7 @@ def scaling(backends: list[str], max_workers: int, quick: bool) -> dict:
             if not _ray_available():
                 out[b] = {"skipped": "install the ray extra: pip install 'marta[ray]'"}
                 continue
-            from marta.ray_backend import RayEvaluator, local_ray
+            from marta.evaluation.ray import RayEvaluator, local_ray
 
             t_start = time.perf_counter()
             with local_ray(max_workers):
@@ -549,13 +570,17 @@ def scaling(backends: list[str], max_workers: int, quick: bool) -> dict:
                 )
             out[b]["ray_start_s"] = start_s
         elif b == "serial":
-            from marta.evaluators import SerialEvaluator
+            from marta.evaluation import SerialEvaluator
 
             out[b] = evals_per_s(lambda n: SerialEvaluator(spec), [1], sz["batch_per_worker"], 1)
-        else:
-            from marta.errors import MartaInputError
-
-            raise MartaInputError(f"--backends: unknown backend {b!r} (process, ray, serial)")
+        else:  # any other registered backend, through the common factory
+            check_backends([b])
+            out[b] = evals_per_s(
+                lambda n, b=b: make_evaluator(spec, b, n),
+                counts,
+                sz["batch_per_worker"],
+                sz["scaling_repeats"],
+            )
         out[b]["wall_s"] = time.perf_counter() - t0
         _log(f"{b}: evals/s {out[b]['evals_per_s']}")
     return out
@@ -619,7 +644,7 @@ def machine() -> dict:
 
 
 def _versions() -> dict:
-    from marta.runs import versions
+    from marta.config import versions
 
     v = versions()
     try:
@@ -631,27 +656,93 @@ def _versions() -> dict:
     return v
 
 
+@dataclass(frozen=True)
+class BenchResult:
+    """Everything `marta bench` measured.
+
+    Attributes:
+        quick: Whether the small sizes were used.
+        experiment: The bench experiment (``EXP-05``).
+        hot_path: `hot_path`'s figures (rates, ratios, per-workload details).
+        scaling: Per backend, `evals_per_s`'s figures (or ``{"skipped": why}``).
+        eval_spec: Trials and seconds of each scaling evaluation.
+        projected_thesis: `thesis_projection`'s figures.
+        machine: `machine` at the start, plus ``loadavg_end``.
+        versions: Package versions.
+        wall_s: Wall time of the whole benchmark [s].
+    """
+
+    quick: bool
+    experiment: str
+    hot_path: dict[str, Any]
+    scaling: dict[str, dict[str, Any]]
+    eval_spec: dict[str, Any]
+    projected_thesis: dict[str, Any]
+    machine: dict[str, Any]
+    versions: dict[str, Any] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    @property
+    def closed_loop_ratio(self) -> float:
+        """Closed loop ÷ raw ``mj_step`` (CPU time, standing workload): the headline."""
+        return float(self.hot_path["closed_loop_ratio"])
+
+    @property
+    def scaling_efficiency(self) -> dict[str, dict[str, float]]:
+        """Backend -> worker count -> evals/s(N) / (N · evals/s(1))."""
+        return {
+            b: r["scaling_efficiency"] for b, r in self.scaling.items() if "scaling_efficiency" in r
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``marta bench --json`` object (keys in this order, JSON-ready)."""
+        sc = self.scaling
+        eff = self.scaling_efficiency
+        return {
+            "quick": self.quick,
+            "experiment": self.experiment,
+            **self.hot_path,
+            "evals_per_s": {b: r["evals_per_s"] for b, r in sc.items() if "evals_per_s" in r},
+            "scaling_efficiency": eff,
+            "scaling_efficiency_at_2": {b: e.get("2") for b, e in eff.items()},
+            "cpu_efficiency": {
+                b: r["cpu_efficiency"] for b, r in sc.items() if "cpu_efficiency" in r
+            },
+            "scaling": sc,
+            "eval_spec": self.eval_spec,
+            "projected_thesis": self.projected_thesis,
+            "machine": self.machine,
+            "versions": self.versions,
+            "wall_s": self.wall_s,
+        }
+
+
 def run_bench(
     quick: bool = False, max_workers: int | None = None, backends: str = "process,ray"
-) -> dict:
+) -> BenchResult:
     """Measure everything `marta bench` reports.
 
     Args:
-        quick: Small sizes (well under a minute on 2 cores).
+        quick: Small sizes (a smoke check rather than a measurement).
         max_workers: Largest worker count (default: the CPU count).
-        backends: Comma-separated evaluator backends to scale ("process", "ray", "serial");
-            an empty string skips the scaling part.
+        backends: Comma-separated evaluator backends to scale (names of
+            `marta.evaluation.BACKENDS`); an empty string skips the scaling part.
 
     Returns:
-        A JSON-able dict with at least ``raw_steps_per_s``, ``closed_loop_steps_per_s``,
-        ``closed_loop_ratio``, ``evals_per_s``, ``scaling_efficiency`` (backend -> N -> eff),
-        ``scaling_efficiency_at_2`` (backend -> eff, the headline), ``projected_thesis``,
-        ``machine`` and ``versions``.
+        The figures; `BenchResult.to_dict` has at least ``raw_steps_per_s``,
+        ``closed_loop_steps_per_s``, ``closed_loop_ratio``, ``evals_per_s``,
+        ``scaling_efficiency`` (backend -> N -> eff), ``scaling_efficiency_at_2`` (backend ->
+        eff, the headline), ``projected_thesis``, ``machine`` and ``versions``.
+
+    Raises:
+        MartaInputError: An unknown backend or a worker count below 1, before anything runs.
     """
     t_start = time.perf_counter()
+    names = check_backends(backends or "")
+    if max_workers is not None and (isinstance(max_workers, bool) or int(max_workers) < 1):
+        raise MartaInputError(f"--workers = {max_workers!r} must be >= 1")
     sz = _SIZES[bool(quick)]
     n_max = int(max_workers) if max_workers else (os.cpu_count() or 1)
-    names = [b.strip() for b in (backends or "").split(",") if b.strip()]
     m0 = machine()
     _log(f"hot path ({sz['repeats']} x {sz['hot_seconds']:g} s, alternating)")
     hp = hot_path(sz["hot_seconds"], sz["repeats"])
@@ -665,21 +756,16 @@ def run_bench(
     sc = scaling(names, n_max, bool(quick))
     _log(f"early stop sample ({sz['early_stop_genomes']} random genomes)")
     frac = early_stop_fraction(sz["early_stop_genomes"])
-    eff = {b: r["scaling_efficiency"] for b, r in sc.items() if "scaling_efficiency" in r}
-    proc_eff = eff.get("process", {str(n): 1.0 for n in range(1, n_max + 1)})
-    out = {
-        "quick": bool(quick),
-        "experiment": BENCH_EXPERIMENT,
-        **hp,
-        "evals_per_s": {b: r["evals_per_s"] for b, r in sc.items() if "evals_per_s" in r},
-        "scaling_efficiency": eff,
-        "scaling_efficiency_at_2": {b: e.get("2") for b, e in eff.items()},
-        "cpu_efficiency": {b: r["cpu_efficiency"] for b, r in sc.items() if "cpu_efficiency" in r},
-        "scaling": sc,
-        "eval_spec": {"trials": 1, "seconds": sz["eval_seconds"]},
-        "projected_thesis": thesis_projection(hp["stepping_steps_per_cpu_s"], proc_eff, frac),
-        "machine": {**m0, "loadavg_end": machine()["loadavg_1_5_15"]},
-        "versions": _versions(),
-    }
-    out["wall_s"] = time.perf_counter() - t_start
-    return out
+    proc = sc.get("process", {})
+    proc_eff = proc.get("scaling_efficiency", {str(n): 1.0 for n in range(1, n_max + 1)})
+    return BenchResult(
+        quick=bool(quick),
+        experiment=BENCH_EXPERIMENT,
+        hot_path=hp,
+        scaling=sc,
+        eval_spec={"trials": 1, "seconds": sz["eval_seconds"]},
+        projected_thesis=thesis_projection(hp["stepping_steps_per_cpu_s"], proc_eff, frac),
+        machine={**m0, "loadavg_end": machine()["loadavg_1_5_15"]},
+        versions=_versions(),
+        wall_s=time.perf_counter() - t_start,
+    )

@@ -242,8 +242,9 @@ class TrainConfig:
 def versions() -> dict[str, str]:
     """Versions of everything that can change a result."""
     import cma
-    import mujoco
     import numpy as np
+
+    from marta._mujoco import mujoco
 
     return {
         "marta": __version__,

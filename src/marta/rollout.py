@@ -6,12 +6,16 @@ the worker, so every backend and worker count reproduces the same trials bit for
 
 from __future__ import annotations
 
+import io
+import os
+import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from marta import robot
+from marta.atomic import atomic_write_bytes
 from marta.control.decoupled import ControllerConfig, DecoupledController
 from marta.experiments import Experiment
 from marta.fitness import FITNESS, THESIS_FITNESS, EpisodeSummary
@@ -264,6 +268,17 @@ def aggregate_trials(trials: list[dict]) -> dict:
     }
 
 
-def save_log(log: dict[str, np.ndarray], path) -> None:
-    """Write a trial log as a plain .npz (no pickled objects)."""
-    np.savez_compressed(path, **log)
+def save_log(log: dict[str, np.ndarray], path: str | os.PathLike[str]) -> None:
+    """Write a trial log as a plain .npz (no pickled objects), atomically."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **log)  # type: ignore[arg-type]
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def is_trial_log(path: str | os.PathLike[str]) -> bool:
+    """Whether `path` is a trial log that marta wrote (an npz holding `TRIAL_LOG_KEYS`)."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            return set(TRIAL_LOG_KEYS) <= set(npz.files)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):
+        return False

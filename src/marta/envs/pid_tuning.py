@@ -44,8 +44,8 @@ class PIDTuningEnv(gym.Env[np.ndarray, np.int64]):
     Without ``reward_fn`` the reward is :func:`marta.tuning.qlearning.synthetic_reward` (an
     analytic PID-balanced inverted pendulum), so ``gymnasium.make("MartaPIDTuning-v0")`` works
     with no arguments and :func:`gymnasium.utils.env_checker.check_env` stays fast. The robot
-    reward (:class:`marta.tuning.robot.RobotReward`: the standing robot under seeded pushes,
-    ~0.35 s of simulation per new state) is selected with ``reward="robot"`` (and ``joint``),
+    reward (:class:`marta.tuning.robot.RobotReward`: one pushed standing episode per new
+    state) is selected with ``reward="robot"`` (and ``joint``),
     or by passing ``reward_fn=marta.tuning.robot.robot_reward(joint)``.
 
     Args:

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from marta import robot
+from marta._mujoco import mujoco
 from marta.errors import MartaInputError
 from marta.sim import randomization
 from marta.sim.randomization import Perturbation, PerturbationConfig, Stratum, check_range

@@ -1,39 +1,27 @@
-"""Waist PID tuning on the simulated robot (thesis §7.1.1–7.1.2; DESIGN §4 ``marta tune``).
+"""Waist PID tuning on the simulated robot (thesis §7.1.1–7.1.2) and ``marta tune``.
 
-This module supplies the robot *plants* that the plant-agnostic tuners in
-:mod:`marta.tuning.ziegler_nichols` and :mod:`marta.tuning.qlearning` need, and the
-:func:`tune` entry point behind ``marta tune``. Every plant is the robot standing at ``home``
-with no gait (genome ``None``), perturbations off (``PerturbationConfig()``: no joint, IMU,
-friction or servo randomisation), and only the tuned waist DOF moving; the other two waist
-DOFs are held at ``home`` (mode ``fixed``), as the thesis tuned one joint at a time. One
-`Simulator` is reused for all runs, so every figure is deterministic.
-
-Plants and rules:
+The plant-agnostic tuners in :mod:`marta.tuning.ziegler_nichols` and
+:mod:`marta.tuning.qlearning` get their robot plants here. Every plant is the robot standing
+at ``home`` with no gait, perturbations off, and only the tuned waist DOF moving (the other
+two held at ``home``, as the thesis tuned one joint at a time); one reused `Simulator` makes
+every figure deterministic.
 
 * **Ultimate gain** (Table 2): :meth:`WaistPlant.simulate_p` closes a P-only loop from the
-  chest-IMU angle about the joint's axis to the joint's target, with the set-point at the
-  chest angle the robot has at ``home`` (so the loop starts at rest), and excites it with a
-  short pulse added to the joint target. Above the critical gain the waist servo saturates
-  and settles into a bounded limit cycle, so the robot never has to fall for the search to
-  find Ku; a fall still counts as "growing". ``kp = 0.6 Ku``, ``ki = kp/(0.5 Tu)``,
-  ``kd = kp·0.125 Tu``.
+  chest-IMU angle about the joint's axis (`robot.WAIST_IMU_AXIS`) to the joint's target,
+  set-point at the home chest angle, excited by a short pulse. Above the critical gain the
+  servo saturates into a bounded limit cycle, so the search finds Ku without a fall (a fall
+  still counts as "growing"). ``kp = 0.6 Ku``, ``ki = kp/(0.5 Tu)``, ``kd = kp·0.125 Tu``.
 * **Step response** (Table 1): :meth:`WaistPlant.simulate_step` steps the joint's target open
-  loop and records the chest angle. The standard Ziegler–Nichols PID row is used,
-  ``kp = 1.2 T/(K L)``, ``ki = kp/(2 L)``, ``kd = kp·0.5 L`` (the thesis prints 0.9 T/L, a
-  repeat of the PI row), divided by the static plant gain K because our step is not a unit
-  one and the chest does not follow the waist 1:1. The waist servo is an underdamped
-  position loop, so the chest's response overshoots (roll ≈ 25 %, yaw ≈ 36 % in this model):
-  it is not strictly S-shaped. The tangent construction only uses the rise up to the
-  inflection, so overshoots up to :data:`STEP_MAX_OVERSHOOT` are accepted and reported as
-  ``overshoot`` with a note; the rule is then applied outside its assumptions.
+  loop. The standard PID row ``kp = 1.2 T/(K L)``, ``ki = kp/(2 L)``, ``kd = kp·0.5 L`` is
+  used (the thesis prints 0.9 T/L, a repeat of the PI row), divided by the static plant gain
+  K. The underdamped servo makes the response overshoot; overshoots up to
+  :data:`STEP_MAX_OVERSHOOT` are accepted and reported (the rule then applies outside its
+  assumptions).
 * **Q-learning** (§7.1.2): :func:`marta.tuning.qlearning.qlearning_tuning` with the thesis's
-  7 actions, ε = 0.6, α = 0.1, γ = 0.9, starting at this joint's Ziegler–Nichols
-  (ultimate-gain) gains, on the grid :data:`ROBOT_STEPS` and with :class:`RobotReward`;
-  :data:`STEPS_PER_EPISODE` actions per episode; the answer is the best state seen. Two
-  honest caveats: the thesis-equivalent Ki step (0.02 /s) is tiny beside the ZN Ki
-  (~60-120 /s), so Ki practically stays at its ZN value; and since every reward is negative
-  and Q starts at 0, the greedy choice mostly means "an action not yet tried here", so over
-  tens of episodes the search is exploration-dominated (a local search around the start).
+  7 actions, ε = 0.6, α = 0.1, γ = 0.9, from this joint's ultimate-gain gains, on the grid
+  :data:`ROBOT_STEPS`, scored by :class:`RobotReward`; the answer is the best state seen.
+  With Q starting at 0 and every reward negative, the search is a local, exploration-led
+  search around the start.
 
 Units: our PID (:class:`marta.control.pid.PID`) is continuous, kp [rad/rad], ki [1/s],
 kd [s]; the thesis's gains are per 50 ms V-REP step (see `marta.control.waist`).
@@ -41,15 +29,14 @@ kd [s]; the thesis's gains are per 50 ms V-REP step (see `marta.control.waist`).
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import sys
-from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -64,38 +51,31 @@ from marta.control.waist import (
     from_discrete,
 )
 from marta.errors import MartaInputError
+from marta.progress import progress as progress_bar
 from marta.sim import PerturbationConfig, SimConfig, Simulator
 from marta.tuning.qlearning import THESIS_START_GAINS, THESIS_STEPS, qlearning_tuning
 from marta.tuning.ziegler_nichols import PIDGains, find_ultimate_gain, fit_step_response
 
-if TYPE_CHECKING:
-    from marta.experiments import Experiment
-
 __all__ = [
-    "JOINT_AXIS",
     "METHODS",
     "ROBOT_STEPS",
     "RobotReward",
+    "TuneResult",
     "WaistPlant",
     "robot_reward",
     "tune",
-    "tuning_experiment",
 ]
 
 #: Methods of ``marta tune --method``.
 METHODS: tuple[str, ...] = ("zn-ultimate", "zn-step", "qlearning")
-#: Chest-IMU column (roll, pitch, yaw) each waist DOF is controlled on (`control.waist`).
-JOINT_AXIS: dict[str, int] = {"waist_roll": 0, "waist_pitch": 1, "waist_yaw": 2}
 
 # ---- ultimate-gain plant ---------------------------------------------------------------
-#: P-gain search range [rad/rad]. The sweep's lowest gains decay on every waist DOF, and
-#: the critical gains measured in this model lie between 5 and 10.
+#: P-gain search range [rad/rad]; its lowest gains decay on every waist DOF.
 ULTIMATE_KP_RANGE: tuple[float, float] = (0.5, 50.0)
-#: Record length of one P-only run [s]: about 30 periods at Tu ≈ 0.1 s, enough for the
-#: amplitude-ratio fit, and short enough for ~20 runs in a few seconds.
+#: Record length of one P-only run [s]: enough periods for the amplitude-ratio fit.
 ULTIMATE_SECONDS = 3.0
 #: Excitation: a pulse added to the joint target, small enough that the loop starts in its
-#: linear range (the servo saturates at about ±0.015 rad of chest oscillation) [rad].
+#: linear range [rad].
 PULSE_RAD = 0.01
 #: Pulse length [s].
 PULSE_S = 0.05
@@ -104,7 +84,7 @@ PULSE_S = 0.05
 #: Open-loop target step [rad]. Positive on every DOF: a backward waist-pitch step tips the
 #: whole robot slowly backwards, so its response never settles.
 STEP_RAD = 0.05
-#: Step record length [s]: the servo settles in ~0.3 s, the body lean in ~1 s.
+#: Step record length [s]: long enough for the servo and the body lean to settle.
 STEP_SECONDS = 1.5
 #: Largest overshoot of the step response accepted for the tangent fit (fraction).
 STEP_MAX_OVERSHOOT = 0.4
@@ -117,9 +97,8 @@ ROBOT_STEPS: tuple[float, float, float] = tuple(round(s, 12) for s in from_discr
 THESIS_START_CONTINUOUS: tuple[float, float, float] = tuple(
     round(g, 12) for g in from_discrete(THESIS_START_GAINS.as_tuple())
 )
-#: Actions per Q-learning episode. The thesis does not give it. 20 (the generic default is
-#: 10) lets one episode reach kp ± 2 or kd ± 0.1 s from the start; with 10, a tuning run
-#: tried under an 8 N push reward never reached the nearest gains that stood (~12 steps).
+#: Actions per Q-learning episode (the thesis does not give it; the generic default is 10):
+#: 20 lets one episode reach kp ± 2 or kd ± 0.1 s from the start.
 STEPS_PER_EPISODE = 20
 #: Seed of the reward's push sequence. Part of the reward's definition (not the learner's
 #: seed), so runs with different learner seeds optimise the same objective.
@@ -132,12 +111,10 @@ REWARD_SECONDS = 9.0
 REWARD_PUSHES = 8
 #: Push length [s] (the ``marta stand --push-n`` pulse).
 PUSH_S = 0.1
-#: Per joint: pushed body, unit direction (world frame) and largest force [N]. Each force is
-#: about 60-70 % of the 0.1 s push that tips the standing robot over whatever its waist does
-#: (fore-aft 10 N, sideways 30 N, 12 N fore-aft on the forearm), so the reward
-#: ranks how well the gains hold the trunk rather than whole-body balance, which the waist
-#: cannot own: nearer the tipping force the outcome jumps between "fell" and "stood" with
-#: 0.1 changes of kp (checked on a grid around the Ziegler-Nichols gains at 7 N and 8 N).
+#: Per joint: pushed body, unit direction (world frame) and largest force [N]. Each force
+#: stays well below the push that tips the standing robot whatever its waist does, so the
+#: reward ranks how well the gains hold the trunk, not whole-body balance (which the waist
+#: cannot own, and where the outcome flips between "fell" and "stood" with tiny kp changes).
 PUSH_SPEC: dict[str, tuple[str, tuple[float, float, float], float]] = {
     "waist_pitch": ("chest", (1.0, 0.0, 0.0), 6.0),  # fore-aft on the chest
     "waist_roll": ("chest", (0.0, 1.0, 0.0), 18.0),  # sideways on the chest
@@ -151,11 +128,11 @@ _UNITS = {"kp": "rad/rad", "ki": "1/s", "kd": "s"}
 
 
 def _check_joint(joint: str) -> int:
-    if joint not in JOINT_AXIS:
-        raise MartaInputError(
-            f"joint {joint!r} is not a waist DOF; allowed: {', '.join(JOINT_AXIS)}"
-        )
-    return JOINT_AXIS[joint]
+    """The chest-IMU column (`robot.WAIST_IMU_AXIS`) the waist DOF `joint` is tuned on."""
+    axes = robot.WAIST_IMU_AXIS
+    if joint not in axes:
+        raise MartaInputError(f"joint {joint!r} is not a waist DOF; allowed: {', '.join(axes)}")
+    return axes[joint]
 
 
 def _tuning_sim(sim: Simulator | None) -> Simulator:
@@ -164,30 +141,6 @@ def _tuning_sim(sim: Simulator | None) -> Simulator:
     if sim.config.perturbation != PerturbationConfig():
         raise MartaInputError("tuning needs a Simulator with perturbations off")
     return sim
-
-
-def tuning_experiment(joint: str, gains: tuple[float, float, float] | None = None) -> Experiment:
-    """The experiment every robot plant runs: EXP-05 with only ``joint`` under PID.
-
-    Args:
-        joint: Waist DOF under PID; the other two are ``fixed``.
-        gains: (kp [rad/rad], ki [1/s], kd [s]) of that DOF; default Table 7.
-
-    Returns:
-        An `marta.experiments.Experiment` with perturbations off (for `run_trial`).
-    """
-    from marta.experiments import EXPERIMENTS
-
-    _check_joint(joint)
-    base = EXPERIMENTS["EXP-05"]
-    waist = WaistConfig.make({joint: "PID"}, {joint: gains} if gains is not None else None)
-    return replace(
-        base,
-        name=f"TUNE-{joint}",
-        description=f"standing, {joint} PID, other waist DOFs fixed, no perturbations",
-        controller=replace(base.controller, waist=waist),
-        perturbation=PerturbationConfig(),
-    )
 
 
 class WaistPlant:
@@ -426,29 +379,36 @@ def robot_reward(
 
 
 # ------------------------------------------------------------------------------ tune
-@contextlib.contextmanager
-def _bar(progress: bool, total: int, desc: str) -> Iterator[Any]:
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc=desc, file=sys.stderr, disable=not progress, leave=False)
-    try:
-        yield bar
-    finally:
-        bar.close()
+def _say(show: bool, message: str) -> None:
+    """One stage line on stderr."""
+    if show:
+        print(f"tune: {message}", file=sys.stderr, flush=True)
 
 
-def _zn_ultimate(plant: WaistPlant, progress: bool) -> dict[str, Any]:
+def _zn_ultimate(plant: WaistPlant, show: bool) -> dict[str, Any]:
     n_sweep, max_bisect = 12, 25
-    with _bar(progress, n_sweep + max_bisect + 1, f"zn-ultimate {plant.joint}") as bar:
+    lo, hi = ULTIMATE_KP_RANGE
+    _say(
+        show,
+        f"zn-ultimate {plant.joint}: P-only runs of {ULTIMATE_SECONDS:g} s, kp swept in "
+        f"[{lo:g}, {hi:g}] then bisected (at most {n_sweep + max_bisect + 1} runs)",
+    )
+    with progress_bar(
+        n_sweep + max_bisect + 1, desc=f"zn-ultimate {plant.joint}", unit="run", quiet=not show
+    ) as bar:
 
         def simulate_p(kp: float) -> tuple[np.ndarray, np.ndarray]:
             bar.update(1)
-            bar.set_postfix(kp=f"{kp:.3g}")
+            bar.set_postfix_str(f"kp {kp:.3g}")
             return plant.simulate_p(kp)
 
         res = find_ultimate_gain(
             simulate_p, *ULTIMATE_KP_RANGE, n_sweep=n_sweep, max_bisect=max_bisect
         )
+    if res.found:
+        _say(show, f"zn-ultimate {plant.joint}: Ku = {res.ku:.4g}, Tu = {res.tu:.4g} s")
+    else:
+        _say(show, f"zn-ultimate {plant.joint}: no ultimate gain ({res.reason})")
     out: dict[str, Any] = {"found": res.found, "reason": res.reason}
     if res.found and res.gains is not None:
         out.update(res.gains.to_dict())
@@ -467,11 +427,17 @@ def _zn_ultimate(plant: WaistPlant, progress: bool) -> dict[str, Any]:
     return out
 
 
-def _zn_step(plant: WaistPlant, progress: bool) -> dict[str, Any]:
-    with _bar(progress, 1, f"zn-step {plant.joint}") as bar:
-        t, y = plant.simulate_step(STEP_RAD)
-        res = fit_step_response(t, y, STEP_RAD, max_overshoot=STEP_MAX_OVERSHOOT)
-        bar.update(1)
+def _zn_step(plant: WaistPlant, show: bool) -> dict[str, Any]:
+    _say(
+        show,
+        f"zn-step {plant.joint}: open-loop {STEP_RAD} rad target step, {STEP_SECONDS:g} s",
+    )
+    t, y = plant.simulate_step(STEP_RAD)
+    res = fit_step_response(t, y, STEP_RAD, max_overshoot=STEP_MAX_OVERSHOOT)
+    if res.found:
+        _say(show, f"zn-step {plant.joint}: L = {res.L:.4g} s, T = {res.T:.4g} s, K = {res.K:.4g}")
+    else:
+        _say(show, f"zn-step {plant.joint}: no tangent fit ({res.reason})")
     out: dict[str, Any] = {"found": res.found, "reason": res.reason}
     if res.found and res.gains is not None:
         out.update(res.gains.to_dict())
@@ -494,9 +460,9 @@ def _zn_step(plant: WaistPlant, progress: bool) -> dict[str, Any]:
 
 
 def _qlearning(
-    plant: WaistPlant, episodes: int, seed: int, progress: bool, curve_path: Path | None
+    plant: WaistPlant, episodes: int, seed: int, show: bool, curve_path: Path | None
 ) -> dict[str, Any]:
-    zn = _zn_ultimate(plant, progress)
+    zn = _zn_ultimate(plant, show)
     if zn["found"]:
         start = PIDGains(zn["kp"], zn["ki"], zn["kd"])
         source = "zn-ultimate"
@@ -504,11 +470,19 @@ def _qlearning(
         start = PIDGains(*THESIS_START_CONTINUOUS)
         source = f"thesis §7.1.2 start in continuous units (zn-ultimate failed: {zn['reason']})"
     reward = RobotReward(plant.joint, REWARD_SEED, plant.sim)
-    with _bar(progress, episodes, f"qlearning {plant.joint}") as bar:
+    _say(
+        show,
+        f"qlearning {plant.joint}: {episodes} episodes x {STEPS_PER_EPISODE} actions from "
+        f"kp {start.kp:.4g}, ki {start.ki:.4g}, kd {start.kd:.4g} ({source}); "
+        f"each new state costs one {REWARD_SECONDS:g} s pushed episode",
+    )
+    with progress_bar(
+        episodes, desc=f"qlearning {plant.joint}", unit="episode", quiet=not show
+    ) as bar:
 
         def on_episode(rec: Any) -> None:
             bar.update(1)
-            bar.set_postfix(best=f"{rec.best_reward:.4f}")
+            bar.set_postfix_str(f"best reward {rec.best_reward:.4f}")
 
         res = qlearning_tuning(
             reward,
@@ -523,6 +497,7 @@ def _qlearning(
             callback=on_episode,
         )
     best = res.best_gains
+    _say(show, f"qlearning {plant.joint}: scoring the start and the best gains")
     start_eval = reward.evaluate(start)
     best_eval = reward.evaluate(best)
     out: dict[str, Any] = {"found": True, "reason": "best state seen by reward"}
@@ -558,6 +533,64 @@ def _qlearning(
     return out
 
 
+@dataclass(frozen=True)
+class TuneResult:
+    """What `tune` found for one waist DOF.
+
+    Attributes:
+        method: ``"zn-ultimate"``, ``"zn-step"`` or ``"qlearning"``.
+        joint: The tuned waist DOF.
+        kp: Proportional gain [rad/rad].
+        ki: Integral gain [1/s].
+        kd: Derivative gain [s].
+        found: Whether the method produced gains (always true: `tune` raises otherwise).
+        reason: The method's one-line account of how it ended.
+        details: The method's own figures, in output order: ``ku``, ``tu``, ``evaluations``
+            ... (zn-ultimate); ``L``, ``T``, ``K``, ``overshoot`` ... (zn-step);
+            ``episodes``, ``reward``, ``start``, ``curve``, ``curve_csv`` ... (qlearning).
+        table7: The thesis's Table 7 gains of `joint`, continuous units.
+        thesis_qlearning: The thesis's Q-learning pitch gains (waist_pitch only).
+        out: The gains file written, if any.
+    """
+
+    method: str
+    joint: str
+    kp: float
+    ki: float
+    kd: float
+    found: bool
+    reason: str
+    details: Mapping[str, Any] = field(default_factory=dict)
+    table7: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    thesis_qlearning: tuple[float, float, float] | None = None
+    out: str | None = None
+
+    @property
+    def gains(self) -> PIDGains:
+        """``(kp, ki, kd)`` as `PIDGains`."""
+        return PIDGains(self.kp, self.ki, self.kd)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``marta tune --json`` object (keys in this order, JSON-ready)."""
+        d: dict[str, Any] = {
+            "method": self.method,
+            "joint": self.joint,
+            "kp": self.kp,
+            "ki": self.ki,
+            "kd": self.kd,
+            "found": self.found,
+            "reason": self.reason,
+            **self.details,
+            "units": dict(_UNITS),
+            "table7": list(self.table7),
+        }
+        if self.thesis_qlearning is not None:
+            d["thesis_qlearning"] = list(self.thesis_qlearning)
+        if self.out is not None:
+            d["out"] = self.out
+        return d
+
+
 def tune(
     method: str,
     joint: str = "waist_pitch",
@@ -566,25 +599,25 @@ def tune(
     out: str | os.PathLike[str] | None = None,
     progress: bool = True,
     sim: Simulator | None = None,
-) -> dict[str, Any]:
+) -> TuneResult:
     """Tune one waist DOF's PID on the standing robot (``marta tune``).
 
     Args:
         method: ``"zn-ultimate"``, ``"zn-step"`` or ``"qlearning"``.
         joint: ``"waist_pitch"``, ``"waist_roll"`` or ``"waist_yaw"``.
-        episodes: Q-learning episodes (10 actions each); ignored by the ZN methods.
+        episodes: Q-learning episodes (`STEPS_PER_EPISODE` actions each); ignored by the ZN
+            methods.
         seed: Q-learning's exploration seed; ignored by the (deterministic) ZN methods.
         out: If given, the gains file to write (atomically), in the `load_gains_file` form
             ``{"gains": {joint: [kp, ki, kd]}, "method": ..., "provenance": ...}``; the
             Q-learning curve goes beside it as ``<stem>_curve.csv``.
-        progress: Show a tqdm bar on stderr.
+        progress: Print a line per stage and a progress display (`marta.progress`) on
+            stderr.
         sim: Simulator to reuse (perturbations off); a new one when None.
 
     Returns:
-        ``{"method", "joint", "kp", "ki", "kd", "found", "reason", "units", ...}`` plus the
-        method's figures: ``ku``, ``tu`` (zn-ultimate); ``L``, ``T``, ``K`` (zn-step);
-        ``episodes``, ``reward``, ``start``, ``curve_csv`` (qlearning). Gains are continuous:
-        kp [rad/rad], ki [1/s], kd [s].
+        The gains (continuous: kp [rad/rad], ki [1/s], kd [s]) and the method's figures;
+        `TuneResult.to_dict` is the command's JSON.
 
     Raises:
         MartaInputError: Unknown method or joint, episodes < 1, or the method produced no
@@ -606,39 +639,44 @@ def tune(
         body = _qlearning(plant, episodes, seed, progress, curve)
     if not body["found"]:
         raise MartaInputError(f"{method} on {joint} found no gains: {body['reason']}")
-    result: dict[str, Any] = {
+    kp, ki, kd = body.pop("kp"), body.pop("ki"), body.pop("kd")
+    found, reason = body.pop("found"), body.pop("reason")
+    result = TuneResult(
+        method=method,
+        joint=joint,
+        kp=kp,
+        ki=ki,
+        kd=kd,
+        found=found,
+        reason=reason,
+        details=body,
+        # The thesis's figures in the same continuous units, for comparison.
+        table7=tuple(round(g, 12) for g in TABLE7_GAINS[joint]),
+        thesis_qlearning=(
+            tuple(round(g, 12) for g in THESIS_QLEARNING_PITCH) if joint == "waist_pitch" else None
+        ),
+    )
+    if out_path is None:
+        return result
+    cmd = f"marta tune --method {method} --joint {joint}"
+    if method == "qlearning":
+        cmd += f" --episodes {episodes} --seed {seed}"
+    cmd += f" --out {out_path}"
+    provenance = {
+        "command": cmd,
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "episodes": episodes if method == "qlearning" else None,
+        "seed": seed if method == "qlearning" else None,
+        "plant": "standing at home, no gait, perturbations off, other waist DOFs fixed",
+    }
+    doc = {
+        "gains": {joint: [result.kp, result.ki, result.kd]},
         "method": method,
         "joint": joint,
-        "kp": body.pop("kp"),
-        "ki": body.pop("ki"),
-        "kd": body.pop("kd"),
-        **body,
         "units": dict(_UNITS),
-        # The thesis's figures in the same continuous units, for comparison.
-        "table7": [round(g, 12) for g in TABLE7_GAINS[joint]],
+        "provenance": provenance,
+        "result": {k: v for k, v in result.to_dict().items() if k != "curve"},
     }
-    if joint == "waist_pitch":
-        result["thesis_qlearning"] = [round(g, 12) for g in THESIS_QLEARNING_PITCH]
-    if out_path is not None:
-        cmd = f"marta tune --method {method} --joint {joint}"
-        if method == "qlearning":
-            cmd += f" --episodes {episodes} --seed {seed}"
-        cmd += f" --out {out_path}"
-        provenance = {
-            "command": cmd,
-            "date": datetime.now(UTC).isoformat(timespec="seconds"),
-            "episodes": episodes if method == "qlearning" else None,
-            "seed": seed if method == "qlearning" else None,
-            "plant": "standing at home, no gait, perturbations off, other waist DOFs fixed",
-        }
-        doc = {
-            "gains": {joint: [result["kp"], result["ki"], result["kd"]]},
-            "method": method,
-            "joint": joint,
-            "units": dict(_UNITS),
-            "provenance": provenance,
-            "result": {k: v for k, v in result.items() if k != "curve"},
-        }
-        atomic_write_json(out_path, doc)
-        result["out"] = str(out_path)
-    return result
+    atomic_write_json(out_path, doc)
+    _say(progress, f"wrote {out_path}")
+    return replace(result, out=str(out_path))

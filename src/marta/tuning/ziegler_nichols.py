@@ -27,6 +27,7 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
+from marta.control.pid import gains_from_standard
 from marta.errors import MartaInputError, SimulationDivergedError
 
 ControllerKind = Literal["P", "PI", "PID"]
@@ -81,10 +82,16 @@ class PIDGains:
             td: Derivative time [s].
 
         Returns:
-            The equivalent parallel-form gains (ki = kp/Ti, kd = kp·Td).
+            The equivalent parallel-form gains (ki = kp/Ti, kd = kp·Td), computed by
+            `marta.control.pid.gains_from_standard`. A negative kp (a plant with negative
+            static gain, see :func:`zn_step_rule`) flips the sign of all three gains.
+
+        Raises:
+            MartaInputError: Ti <= 0 or NaN, or a negative or non-finite Td.
         """
-        ki = 0.0 if math.isinf(ti) else kp / ti
-        return cls(kp=float(kp), ki=float(ki), kd=float(kp * td))
+        sign = -1.0 if kp < 0 else 1.0
+        kp_abs, ki, kd = gains_from_standard(abs(float(kp)), float(ti), float(td))
+        return cls(kp=sign * kp_abs, ki=sign * ki, kd=sign * kd)
 
 
 def _check_kind(kind: str) -> None:

@@ -1,7 +1,11 @@
-"""Run reports: figures (``plots``), MP4 replays (``video``) and static HTML (``html``).
+"""Run reports: figures, MP4 replays, static HTML, and `marta report DIR` itself.
 
-Names are resolved lazily so that ``import marta.report`` stays cheap and, in particular, does
-not import matplotlib or mujoco: the video render worker imports ``marta.report.video`` in a
+``plots`` draws, ``video`` renders, ``html`` writes the page and comparisons, ``build``
+replays the best genome and runs the three. Run directories are read through
+`marta.rundir.RunDir` only.
+
+Names are resolved lazily so that ``import marta.reporting`` stays cheap and, in particular, does
+not import matplotlib or mujoco: the video render worker imports ``marta.reporting.video`` in a
 fresh interpreter and must get there quickly.
 """
 
@@ -11,7 +15,6 @@ import importlib
 from typing import Any
 
 _EXPORTS: dict[str, str] = {
-    "load_history": "plots",
     "load_trial_log": "plots",
     "plot_fitness_history": "plots",
     "plot_foot_trajectories": "plots",
@@ -21,12 +24,14 @@ _EXPORTS: dict[str, str] = {
     "DRIVEN_JOINTS": "plots",
     "RenderUnavailable": "video",
     "ensure_gl": "video",
+    "require_gl": "video",
     "render_video": "video",
     "render_trial_video": "video",
     "write_report": "html",
     "compare_runs": "html",
     "write_comparison": "html",
-    "load_run": "html",
+    "build_report": "build",
+    "replay_best": "build",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -4,14 +4,13 @@ Every figure is built on a bare :class:`matplotlib.figure.Figure` and saved thro
 canvas, so nothing here touches pyplot's global state or the importer's backend: a caller with
 an interactive backend (``marta view``) keeps it, and a headless CI run needs no display.
 
-Each ``plot_*`` function takes its data explicitly (arrays or mappings of arrays, see
-:func:`load_history` and :func:`load_trial_log`) plus an output path, writes one PNG and
-returns the path.
+Each ``plot_*`` function takes its data explicitly (arrays or mappings of arrays: a run's
+history from `marta.rundir.RunDir` / `marta.rundir.read_history`, a trial log from
+:func:`load_trial_log`) plus an output path, writes one PNG and returns the path.
 """
 
 from __future__ import annotations
 
-import csv
 import io
 import math
 import os
@@ -28,9 +27,6 @@ from marta.errors import MartaInputError
 
 __all__ = [
     "DRIVEN_JOINTS",
-    "HISTORY_COLUMNS",
-    "TRIAL_LOG_KEYS",
-    "load_history",
     "load_trial_log",
     "plot_fitness_history",
     "plot_foot_trajectories",
@@ -38,33 +34,6 @@ __all__ = [
     "plot_run_comparison",
     "plot_waist_angles",
 ]
-
-#: Columns of ``history.csv`` (DESIGN.md §5), in file order.
-HISTORY_COLUMNS: tuple[str, ...] = (
-    "generation",
-    "evaluations",
-    "sim_seconds",
-    "wall_seconds",
-    "best",
-    "mean",
-    "std",
-    "best_dx_m",
-    "best_time_s",
-)
-
-#: Arrays a trial log (``best_trial.npz``) must hold.
-TRIAL_LOG_KEYS: tuple[str, ...] = (
-    "t",
-    "qpos",
-    "foot_pos",
-    "ref_xy",
-    "trunk_rpy",
-    "waist_q",
-    "waist_target",
-    "q",
-    "targets",
-    "joint_names",
-)
 
 #: Joints the decoupled controller actually drives (the rest hold their home pose); these are
 #: the ones worth a tracking panel.
@@ -134,45 +103,6 @@ def _style(ax, *, xlabel: str, ylabel: str, title: str | None = None) -> None:
 # --------------------------------------------------------------------------- loaders
 
 
-def load_history(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
-    """Read ``history.csv`` into one float array per column.
-
-    Args:
-        path: The CSV file (header as in DESIGN.md §5; extra columns are kept).
-
-    Returns:
-        Column name -> array of shape (generations,). Empty cells become NaN.
-
-    Raises:
-        MartaInputError: The file is missing, has no header, or lacks a required column.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise MartaInputError(f"history: no such file {path}")
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        if reader.fieldnames is None:
-            raise MartaInputError(f"history: {path} is empty (expected a CSV header)")
-        missing = [c for c in ("generation", "best", "mean", "std") if c not in reader.fieldnames]
-        if missing:
-            raise MartaInputError(f"history: {path} lacks column(s) {', '.join(missing)}")
-        columns: dict[str, list[float]] = {name: [] for name in reader.fieldnames}
-        for row in reader:
-            for name in reader.fieldnames:
-                columns[name].append(_to_float(row.get(name)))
-    return {name: np.asarray(values, dtype=float) for name, values in columns.items()}
-
-
-def _to_float(text: str | None) -> float:
-    """Parse one CSV cell as float; blanks and non-numbers become NaN."""
-    if text is None or text.strip() == "":
-        return math.nan
-    try:
-        return float(text)
-    except ValueError:
-        return math.nan
-
-
 def load_trial_log(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     """Load and validate a trial log written with ``np.savez`` (``best_trial.npz``).
 
@@ -184,8 +114,9 @@ def load_trial_log(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
 
     Returns:
         Key -> array, with ``t`` (n,) [s], ``qpos`` (n, nq), ``foot_pos`` (n, 2, 3) [m],
-        ``ref_xy`` (n, 2) [m], ``trunk_rpy`` (n, 3) [rad], ``waist_q`` and ``waist_target``
-        (n, 3) [rad], ``q`` and ``targets`` (n, J) [rad], ``joint_names`` (J,) str, plus any
+        ``ref_xy`` (n, 2) [m], ``trunk_rpy`` (n, 3) [rad], ``tilt_deg`` (n,) [deg],
+        ``waist_q`` and ``waist_target`` (n, 3) [rad], ``q`` and ``targets`` (n, J) [rad],
+        ``joint_names`` (J,) str (the keys of `marta.rollout.TRIAL_LOG_KEYS`), plus any
         extra arrays the file holds.
 
     Raises:
@@ -199,6 +130,8 @@ def load_trial_log(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
             log = {key: npz[key] for key in npz.files}
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise MartaInputError(f"trial log: cannot read {path}: {exc}") from exc
+    from marta.rollout import TRIAL_LOG_KEYS
+
     missing = [key for key in TRIAL_LOG_KEYS if key not in log]
     if missing:
         raise MartaInputError(f"trial log: {path} lacks array(s) {', '.join(missing)}")
@@ -215,6 +148,7 @@ def load_trial_log(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         "foot_pos": (n, 2, 3),
         "ref_xy": (n, 2),
         "trunk_rpy": (n, 3),
+        "tilt_deg": (n,),
         "waist_q": (n, 3),
         "waist_target": (n, 3),
         "q": (n, n_joints),
@@ -246,7 +180,7 @@ def plot_fitness_history(
     """Plot best and mean ± std fitness per generation (thesis Fig. 32/34).
 
     Args:
-        history: Columns ``generation``, ``best``, ``mean``, ``std`` (see :func:`load_history`).
+        history: Columns ``generation``, ``best``, ``mean``, ``std`` (`RunDir.history`).
         out_path: Where to write the PNG (900 × 450 px).
         title: Figure title.
 

@@ -16,7 +16,9 @@ imported ``mujoco`` long before a video is wanted, with whatever ``MUJOCO_GL`` i
    the frames to imageio-ffmpeg's bundled ``ffmpeg`` (H.264, yuv420p), writing the MP4
    atomically.
 
-When no backend works, :class:`RenderUnavailable` says which system packages to install.
+When no backend works, :class:`RenderUnavailable` says which system packages to install;
+:func:`require_gl` makes the same check up front, as a `MartaInputError`, so that a command
+can refuse before it simulates anything. Only this module reads ``MUJOCO_GL``.
 """
 
 from __future__ import annotations
@@ -47,11 +49,20 @@ __all__ = [
     "frame_indices",
     "render_trial_video",
     "render_video",
+    "require_gl",
 ]
 
 #: Headless backends tried, in order, when ``MUJOCO_GL`` is unset.
 GL_BACKENDS: tuple[str, ...] = ("egl", "osmesa")
 
+#: The one install line for offscreen rendering (Debian/Ubuntu).
+INSTALL_LINE = "apt-get install libegl1 libopengl0 libgl1-mesa-dri (or libosmesa6)"
+#: Shared library -> Debian package that provides it, for naming what is missing.
+_GL_LIBRARIES: tuple[tuple[str, str], ...] = (
+    ("EGL", "libegl1"),
+    ("OpenGL", "libopengl0"),
+    ("OSMesa", "libosmesa6"),
+)
 _INSTALL_HINT = (
     "no OpenGL for offscreen rendering: install libegl1 libopengl0 libgl1-mesa-dri (egl) "
     "or libosmesa6 (osmesa), or set MUJOCO_GL to a working backend"
@@ -129,6 +140,42 @@ def ensure_gl() -> str:
         if _backend_works(backend):
             return backend
     raise RenderUnavailable(_INSTALL_HINT)
+
+
+def _missing_gl_packages() -> list[str]:
+    """Debian packages whose GL library the dynamic loader cannot find."""
+    import ctypes.util
+
+    return [pkg for lib, pkg in _GL_LIBRARIES if ctypes.util.find_library(lib) is None]
+
+
+def require_gl() -> None:
+    """Check that an offscreen OpenGL context can be created, before any work is done.
+
+    Probes ``MUJOCO_GL`` when it is set, else ``egl`` and then ``osmesa``, each in a throw-away
+    subprocess (about a second, cached per process), exactly as :func:`render_video` will
+    use them. Commands that will write a video call this first, so a missing library costs
+    a one-line error instead of a finished simulation without its video.
+
+    Raises:
+        MartaInputError: No backend works; the one-line message names the missing packages
+            and the install line (the CLI exits with status 2).
+    """
+    chosen = os.environ.get("MUJOCO_GL", "").strip()
+    if chosen:
+        if _backend_works(chosen):
+            return
+        raise MartaInputError(
+            f"video: MUJOCO_GL={chosen} cannot open an offscreen OpenGL context; unset it "
+            f"(egl or osmesa are then tried) or install the libraries: {INSTALL_LINE}"
+        )
+    if any(_backend_works(backend) for backend in GL_BACKENDS):
+        return
+    missing = _missing_gl_packages()
+    what = f"missing {', '.join(missing)}" if missing else "neither EGL nor OSMesa works"
+    raise MartaInputError(
+        f"video: no offscreen OpenGL ({what}): {INSTALL_LINE}, or leave the video out"
+    )
 
 
 def frame_indices(times: np.ndarray, fps: float) -> np.ndarray:
@@ -266,9 +313,6 @@ def render_video(
         RenderUnavailable: No OpenGL backend can render offscreen.
         RuntimeError: The render worker or ffmpeg failed for another reason.
     """
-    import imageio_ffmpeg
-    import mujoco
-
     out_path = Path(out_path)
     if isinstance(model, str | os.PathLike):
         model = _load_model(Path(model))
@@ -291,23 +335,93 @@ def render_video(
     backend = ensure_gl()
 
     text = _TextOverlay(height)
-    frame_bytes = width * height * 3
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    partial = out_path.with_name(f".{out_path.stem}.partial.mp4")
+    # A random name created exclusively beside the target: no other writer can collide with
+    # it, and the rename below is atomic. Any failure deletes it, so the final name only
+    # ever holds a complete video.
+    fd, partial_name = tempfile.mkstemp(
+        prefix=f".{out_path.stem}.", suffix=".partial.mp4", dir=out_path.parent
+    )
+    os.close(fd)
+    partial = Path(partial_name)
+    try:
+        done, returncode, err = _encode(
+            partial,
+            model,
+            qpos[idx],
+            times=times,
+            idx=idx,
+            backend=backend,
+            text=text,
+            fps=fps,
+            size=(width, height),
+            spec={
+                "width": width,
+                "height": height,
+                "track_body": track_body,
+                "distance": distance,
+                "azimuth": azimuth,
+                "elevation": elevation,
+            },
+            dx=dx,
+            label=label,
+            overlay=overlay,
+            progress=progress,
+        )
+        if done < idx.size:
+            tail = err[-1500:] if err else "(no output)"
+            if returncode == _GL_FAILED:
+                raise RenderUnavailable(f"{_INSTALL_HINT} (MUJOCO_GL={backend}: {tail})")
+            raise RuntimeError(
+                f"video: render worker stopped after {done}/{idx.size} frames "
+                f"(exit {returncode}): {tail}"
+            )
+        # mkstemp creates the file private (0600); a video is for sharing.
+        os.chmod(partial, 0o644)
+        os.replace(partial, out_path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+    return out_path
+
+
+def _encode(
+    partial: Path,
+    model: mujoco.MjModel,
+    frames: np.ndarray,
+    *,
+    times: np.ndarray,
+    idx: np.ndarray,
+    backend: str,
+    text: _TextOverlay,
+    fps: int,
+    size: tuple[int, int],
+    spec: dict[str, object],
+    dx: np.ndarray | None,
+    label: str | None,
+    overlay: Callable[[np.ndarray, float, int], np.ndarray | None] | None,
+    progress: Callable[[int, int], None] | None,
+) -> tuple[int, int | None, str]:
+    """Render `frames` (qpos rows) in the worker and encode them into `partial`.
+
+    Returns:
+        ``(frames written, worker exit status, worker stderr)``.
+
+    Raises:
+        OSError, RuntimeError: ffmpeg failed (e.g. the disk is full).
+    """
+    import imageio_ffmpeg
+    import mujoco
+
+    width, height = size
+    frame_bytes = width * height * 3
     with tempfile.TemporaryDirectory(prefix="marta-video-") as tmp:
         job = Path(tmp)
         mujoco.mj_saveModel(model, str(job / "model.mjb"))
-        np.save(job / "qpos.npy", qpos[idx], allow_pickle=False)
-        spec = {
-            "width": width,
-            "height": height,
-            "track_body": track_body,
-            "distance": distance,
-            "azimuth": azimuth,
-            "elevation": elevation,
-        }
+        np.save(job / "qpos.npy", frames, allow_pickle=False)
         (job / "job.json").write_text(json.dumps(spec))
         stderr_path = job / "stderr.txt"
+        done = 0
         with stderr_path.open("wb") as stderr:
             proc = subprocess.Popen(
                 [sys.executable, "-c", _WORKER_CMD, str(job)],
@@ -315,56 +429,53 @@ def render_video(
                 stdout=subprocess.PIPE,
                 stderr=stderr,
             )
-            writer = imageio_ffmpeg.write_frames(
-                str(partial),
-                (width, height),
-                fps=fps,
-                codec="libx264",
-                pix_fmt_out="yuv420p",
-                quality=None,
-                macro_block_size=2,
-                output_params=["-crf", str(_CRF), "-preset", _PRESET, "-movflags", "+faststart"],
-            )
-            writer.send(None)  # start the generator (and ffmpeg)
-            done = 0
             try:
-                assert proc.stdout is not None
-                for k, i in enumerate(idx):
-                    raw = proc.stdout.read(frame_bytes)
-                    if len(raw) != frame_bytes:
-                        break
-                    frame = np.frombuffer(raw, np.uint8).reshape(height, width, 3).copy()
-                    t_k = float(times[0] + k / fps)
-                    frame = text(
-                        frame,
-                        _default_overlay_text(t_k, None if dx is None else float(dx[i]), label),
-                    )
-                    if overlay is not None:
-                        result = overlay(frame, t_k, int(i))
-                        if result is not None:
-                            frame = np.ascontiguousarray(result, dtype=np.uint8)
-                    writer.send(frame)
-                    done += 1
-                    if progress is not None:
-                        progress(done, idx.size)
+                writer = imageio_ffmpeg.write_frames(
+                    str(partial),
+                    (width, height),
+                    fps=fps,
+                    codec="libx264",
+                    pix_fmt_out="yuv420p",
+                    quality=None,
+                    macro_block_size=2,
+                    output_params=[
+                        "-crf",
+                        str(_CRF),
+                        "-preset",
+                        _PRESET,
+                        "-movflags",
+                        "+faststart",
+                    ],
+                )
+                writer.send(None)  # start the generator (and ffmpeg)
+                try:
+                    assert proc.stdout is not None
+                    for k, i in enumerate(idx):
+                        raw = proc.stdout.read(frame_bytes)
+                        if len(raw) != frame_bytes:
+                            break
+                        frame = np.frombuffer(raw, np.uint8).reshape(height, width, 3).copy()
+                        t_k = float(times[0] + k / fps)
+                        frame = text(
+                            frame,
+                            _default_overlay_text(t_k, None if dx is None else float(dx[i]), label),
+                        )
+                        if overlay is not None:
+                            result = overlay(frame, t_k, int(i))
+                            if result is not None:
+                                frame = np.ascontiguousarray(result, dtype=np.uint8)
+                        writer.send(frame)
+                        done += 1
+                        if progress is not None:
+                            progress(done, idx.size)
+                finally:
+                    writer.close()  # raises when ffmpeg failed (e.g. no space left)
             finally:
-                writer.close()
                 if proc.poll() is None and done < idx.size:
                     proc.kill()
                 proc.wait()
-                if done < idx.size:  # failed or interrupted: leave no half video behind
-                    partial.unlink(missing_ok=True)
         err = stderr_path.read_text(errors="replace").strip()
-    if done < idx.size:
-        tail = err[-1500:] if err else "(no output)"
-        if proc.returncode == _GL_FAILED:
-            raise RenderUnavailable(f"{_INSTALL_HINT} (MUJOCO_GL={backend}: {tail})")
-        raise RuntimeError(
-            f"video: render worker stopped after {done}/{idx.size} frames "
-            f"(exit {proc.returncode}): {tail}"
-        )
-    os.replace(partial, out_path)
-    return out_path
+    return done, proc.returncode, err
 
 
 def _load_model(path: Path) -> mujoco.MjModel:
@@ -394,7 +505,7 @@ def render_trial_video(
     label: str | None = None,
     **kwargs,
 ) -> Path:
-    """Render a trial log (see :func:`marta.report.plots.load_trial_log`) to an MP4.
+    """Render a trial log (see :func:`marta.reporting.plots.load_trial_log`) to an MP4.
 
     The overlay shows the time and the forward distance of the mid-ankle reference from its
     start, ``ref_xy[:, 0] - ref_xy[0, 0]`` [m].
@@ -420,7 +531,7 @@ def render_trial_video(
 
 # --------------------------------------------------------------------------- worker side
 
-_WORKER_CMD = "import sys; from marta.report.video import _worker_main; sys.exit(_worker_main())"
+_WORKER_CMD = "import sys; from marta.reporting.video import _worker_main; sys.exit(_worker_main())"
 
 
 def _worker_main() -> int:

@@ -8,14 +8,12 @@ run's files goes through :func:`html.escape`.
 
 from __future__ import annotations
 
-import csv
 import html
 import json
 import math
 import os
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,14 +22,13 @@ import numpy as np
 from marta.atomic import atomic_write_text
 from marta.control.tfs import GENES
 from marta.errors import MartaInputError
-from marta.report import plots
+from marta.reporting import plots
+from marta.rundir import BEST, CONFIG, EVALUATIONS, HISTORY, STATUS, RunDir
 
 __all__ = [
     "COMPARE_COLUMNS",
-    "RunData",
     "compare_runs",
     "gene_bounds",
-    "load_run",
     "run_label",
     "write_comparison",
     "write_report",
@@ -50,14 +47,8 @@ COMPARE_COLUMNS: tuple[tuple[str, str], ...] = (
 )
 
 _FIGURES = "figures"
-_LINKED_FILES = (
-    "config.json",
-    "history.csv",
-    "evaluations.csv",
-    "best.json",
-    "status.json",
-    "best_trial.npz",
-)
+_TRIAL_LOG = "best_trial.npz"
+_LINKED_FILES = (CONFIG, HISTORY, EVALUATIONS, BEST, STATUS, _TRIAL_LOG)
 
 
 def gene_bounds() -> list[tuple[str, float, float, str]]:
@@ -66,78 +57,6 @@ def gene_bounds() -> list[tuple[str, float, float, str]]:
     Table 6's bounds come from ``marta.control.tfs.GENES``, the one place they are spelled.
     """
     return [(g.name, float(g.lower), float(g.upper), g.unit) for g in GENES]
-
-
-@dataclass
-class RunData:
-    """The files of one run directory, parsed.
-
-    Attributes:
-        path: The run directory.
-        config: ``config.json`` (empty when absent).
-        history: ``history.csv`` columns (see :func:`marta.report.plots.load_history`).
-        best: ``best.json``.
-        status: ``status.json`` (empty when absent).
-        status_counts: Evaluations per ``status`` value from ``evaluations.csv``.
-        n_evaluations: Rows of ``evaluations.csv`` (None when absent).
-    """
-
-    path: Path
-    config: dict[str, Any]
-    history: dict[str, np.ndarray]
-    best: dict[str, Any]
-    status: dict[str, Any] = field(default_factory=dict)
-    status_counts: dict[str, int] = field(default_factory=dict)
-    n_evaluations: int | None = None
-
-
-def _read_json(path: Path, *, required: bool) -> dict[str, Any]:
-    """Read a JSON object; absent optional files give ``{}``."""
-    if not path.is_file():
-        if required:
-            raise MartaInputError(f"{path.parent} is not a run directory (missing {path.name})")
-        return {}
-    try:
-        value = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise MartaInputError(f"cannot read {path}: {exc}") from exc
-    if not isinstance(value, dict):
-        raise MartaInputError(f"{path} must hold a JSON object")
-    return value
-
-
-def load_run(run_dir: str | os.PathLike[str]) -> RunData:
-    """Parse a run directory (DESIGN.md §5).
-
-    Args:
-        run_dir: The directory given to ``marta train --out``.
-
-    Returns:
-        The parsed files.
-
-    Raises:
-        MartaInputError: Not a directory, or ``history.csv`` / ``best.json`` missing or bad.
-    """
-    path = Path(run_dir)
-    if not path.is_dir():
-        raise MartaInputError(f"{path} is not a run directory (no such directory)")
-    if not (path / "history.csv").is_file():
-        raise MartaInputError(f"{path} is not a run directory (missing history.csv)")
-    best = _read_json(path / "best.json", required=True)
-    run = RunData(
-        path=path,
-        config=_read_json(path / "config.json", required=False),
-        history=plots.load_history(path / "history.csv"),
-        best=best,
-        status=_read_json(path / "status.json", required=False),
-    )
-    evaluations = path / "evaluations.csv"
-    if evaluations.is_file():
-        with evaluations.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
-        run.n_evaluations = len(rows)
-        run.status_counts = dict(Counter((r.get("status") or "?") for r in rows))
-    return run
 
 
 # --------------------------------------------------------------------------- figures
@@ -174,17 +93,18 @@ def _last(history: Mapping[str, np.ndarray], column: str) -> float | None:
     return _finite(values[-1])
 
 
-def _experiment_name(config: Mapping[str, Any]) -> str | None:
-    """The experiment's name; config.json holds the whole resolved experiment."""
-    e = config.get("experiment")
-    return e.get("name") if isinstance(e, Mapping) else e
+def _experiment_name(run: RunDir) -> str | None:
+    """The experiment's name (config.json's resolved experiment, else best.json's)."""
+    name = run.experiment_name
+    if name is None and isinstance(run.config.get("experiment"), str):
+        name = run.config["experiment"]
+    return name
 
 
-def run_label(run: RunData) -> str:
+def run_label(run: RunDir) -> str:
     """Short label ``experiment / optimizer / seed N`` from a run's config."""
     cfg = run.config
-    experiment = _experiment_name(cfg) or run.best.get("experiment") or run.path.name
-    parts = [str(experiment)]
+    parts = [str(_experiment_name(run) or run.path.name)]
     if cfg.get("optimizer"):
         parts.append(str(cfg["optimizer"]))
     if cfg.get("seed") is not None:
@@ -304,7 +224,7 @@ def _figure(src: str, alt: str) -> str:
     return f'<img class="fig" src="{_e(src)}" alt="{_e(alt)}">'
 
 
-def _cards(run: RunData) -> str:
+def _cards(run: RunDir) -> str:
     dx, up = _trial_means(run.best)
     if dx is None:
         dx = _last(run.history, "best_dx_m")
@@ -439,7 +359,7 @@ def _config_section(config: Mapping[str, Any]) -> str:
     return "".join(parts)
 
 
-def _evaluations_section(run: RunData) -> str:
+def _evaluations_section(run: RunDir) -> str:
     if run.n_evaluations is None:
         return ""
     rows = sorted(run.status_counts.items(), key=lambda kv: -kv[1])
@@ -455,12 +375,7 @@ def _evaluations_section(run: RunData) -> str:
 # --------------------------------------------------------------------------- public
 
 
-def write_report(
-    run_dir: str | os.PathLike[str],
-    *,
-    video_name: str = "best.mp4",
-    render_missing_video: bool = False,
-) -> Path:
+def write_report(run_dir: str | os.PathLike[str], *, video_name: str = "best.mp4") -> Path:
     """Write ``DIR/report.html`` and its figures in ``DIR/figures/``.
 
     The page shows summary figures, the fitness history, the best genome against its bounds,
@@ -470,10 +385,8 @@ def write_report(
 
     Args:
         run_dir: The run directory.
-        video_name: File name of the replay video inside the run directory.
-        render_missing_video: Render the video from ``best_trial.npz`` with the packaged scene
-            when it does not exist yet (needs offscreen OpenGL; when that is unavailable the
-            page says so instead of failing).
+        video_name: File name of the replay video inside the run directory (made by
+            `marta.reporting.build.build_report`; the page notes its absence).
 
     Returns:
         Path of ``report.html``.
@@ -481,7 +394,7 @@ def write_report(
     Raises:
         MartaInputError: ``run_dir`` is not a run directory, or a file in it is malformed.
     """
-    run = load_run(run_dir)
+    run = RunDir.read(run_dir)
     root = run.path
     figures = root / _FIGURES
     figures.mkdir(exist_ok=True)
@@ -491,20 +404,12 @@ def write_report(
         run.history, figures / "history.png", title=f"Fitness per generation — {label}"
     )
 
-    log_path = root / "best_trial.npz"
+    log_path = root / _TRIAL_LOG
     log = plots.load_trial_log(log_path) if log_path.is_file() else None
     video_path = root / video_name
     video_note = (
-        "No video yet: render one with <code>marta.report.video.render_trial_video</code> "
-        "(needs offscreen OpenGL)."
+        "No video yet: <code>marta report DIR</code> renders one when offscreen OpenGL works."
     )
-    if log is not None and render_missing_video and not video_path.is_file():
-        from marta.report.video import RenderUnavailable, render_trial_video
-
-        try:
-            render_trial_video(log, video_path, label=label)
-        except (RenderUnavailable, MartaInputError) as exc:
-            video_note = f"No video: {_e(exc)}"
 
     sections = [
         "<header>"
@@ -512,7 +417,7 @@ def write_report(
         f"<p>{_e(root.resolve().name)} · fitness {_e(run.config.get('fitness', '?'))} · "
         f"population {_e(run.config.get('population', '?'))} · "
         f"{_e(run.config.get('trials', '?'))} trials × {_e(run.config.get('seconds', '?'))} s"
-        f"{_status_badge(run.status)}</p></header>",
+        f"{_status_badge(run)}</p></header>",
         _cards(run),
         '<section id="history"><h2>Fitness per generation</h2>'
         "<p>Best (green) and mean ± one standard deviation (blue band) of the population.</p>"
@@ -573,12 +478,13 @@ def write_report(
     return out
 
 
-def _status_badge(status: Mapping[str, Any]) -> str:
-    state = status.get("state")
-    if not state:
+def _status_badge(run: RunDir) -> str:
+    """The run's state as `RunDir` reads it: a dead "running" writer shows "stopped"."""
+    if not run.status.get("state"):
         return ""
+    state = run.state
     cls = "badge running" if state != "complete" else "badge"
-    gen = status.get("generation")
+    gen = run.status.get("generation")
     text = f"{state}" + (f" (generation {gen})" if gen is not None else "")
     return f' · <span class="{cls}">{_e(text)}</span>'
 
@@ -592,13 +498,13 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
-def _summary_row(run: RunData) -> dict[str, Any]:
+def _summary_row(run: RunDir) -> dict[str, Any]:
     dx, up = _trial_means(run.best)
     evaluations = _last(run.history, "evaluations")
     row = {
         "run_dir": str(run.path),
         "label": run_label(run),
-        "experiment": _experiment_name(run.config) or run.best.get("experiment"),
+        "experiment": _experiment_name(run),
         "optimizer": run.config.get("optimizer"),
         "seed": run.config.get("seed"),
         "fitness_function": run.config.get("fitness"),
@@ -627,7 +533,12 @@ def compare_runs(dirs: Sequence[str | os.PathLike[str]]) -> tuple[str, list[dict
     """
     if not dirs:
         raise MartaInputError("compare: give at least one run directory")
-    rows = [_summary_row(load_run(d)) for d in dirs]
+    return _comparison([RunDir.read(d) for d in dirs])
+
+
+def _comparison(runs: Sequence[RunDir]) -> tuple[str, list[dict[str, Any]]]:
+    """The markdown table and JSON rows of `compare_runs` for runs already read."""
+    rows = [_summary_row(run) for run in runs]
     digits = {"best_fitness": 4, "best_dx_m": 2, "time_up_s": 1}
     lines = [
         "| " + " | ".join(h for _, h in COMPARE_COLUMNS) + " |",
@@ -668,8 +579,8 @@ def write_comparison(
         raise MartaInputError("compare: give at least one run directory")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    runs = [load_run(d) for d in dirs]
-    table, rows = compare_runs([r.path for r in runs])
+    runs = [RunDir.read(d) for d in dirs]
+    table, rows = _comparison(runs)
     labels = [run_label(r) for r in runs]
     # Identical labels (same experiment, optimizer and seed) would make the legend useless.
     counts = Counter(labels)
