@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test test-fast typecheck bench lint clean
 
 # Makefile is a prerequisite too: the install line (extras) lives here. The ray extra makes
 # `make test` run the Ray backend tests, the two-node cluster one included.
@@ -26,8 +26,16 @@ $(STAMP): pyproject.toml Makefile
 demo: $(STAMP)
 	bash scripts/demo.sh
 
-test: $(STAMP)
+# The full suite (what .ci/run calls): the type checker, then every test.
+test: $(STAMP) typecheck
 	$(BIN)/python -m pytest -q
+
+# The inner loop: unit tests only (no multi-second end-to-end runs), under a minute.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
+
+typecheck: $(STAMP)
+	$(BIN)/mypy
 
 bench: $(STAMP)
 	$(BIN)/marta bench

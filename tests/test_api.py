@@ -19,6 +19,7 @@ def _python_blocks(path: Path) -> list[str]:
     return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("doc", ["README.md", "docs/api.md"])
 def test_documented_examples_run(doc, tmp_path, monkeypatch):
     blocks = _python_blocks(ROOT / doc)
@@ -97,6 +98,7 @@ def test_override_is_explicit_and_reported(gains_run, capsys):
     assert "override: experiment EXP-01" in captured.err
 
 
+@pytest.mark.slow
 def test_train_api_returns_a_result(tmp_path):
     run = marta.train("ROBUST", tmp_path / "r", population=4, generations=1, trials=1,
                       seconds=1, backend="serial", progress=False, say=None)  # fmt: skip

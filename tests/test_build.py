@@ -63,6 +63,7 @@ def run_dir(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_report_after_tiny_run(run_dir, capsys):
     video = _gl_available()
     args = ["report", str(run_dir), "--json"] + ([] if video else ["--no-video"])

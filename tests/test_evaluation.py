@@ -41,6 +41,7 @@ def test_serial_equals_process_pool(spec, genomes):
     assert a[0].fitness == pytest.approx(np.mean([t["fitness"]["FF4"] for t in a[0].trials]))
 
 
+@pytest.mark.slow
 def test_worker_crash_costs_one_evaluation(spec, genomes):
     ids = list(range(10, 15))
     with ProcessEvaluator(spec, workers=2, faults=FaultPlan(crash=frozenset({11}))) as ev:
@@ -54,6 +55,7 @@ def test_worker_crash_costs_one_evaluation(spec, genomes):
         assert again[0].status == "ok"
 
 
+@pytest.mark.slow
 def test_crash_once_is_retried_to_the_same_result(spec, genomes):
     ids = list(range(10, 15))
     ref = SerialEvaluator(spec).evaluate(ids, genomes)
@@ -94,6 +96,7 @@ def test_backends_register_themselves(spec):
         make_evaluator(spec, "process", ray_address="10.0.0.1:6379")
 
 
+@pytest.mark.slow
 def test_workers_die_with_their_parent(tmp_path):
     """A parent killed with SIGKILL takes its pool workers with it (PR_SET_PDEATHSIG)."""
     import signal

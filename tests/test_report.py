@@ -310,6 +310,7 @@ def test_trial_log_needs_every_rollout_key(tmp_path, trial_log):
 # --------------------------------------------------------------------------- plots
 
 
+@pytest.mark.slow
 def test_plots_come_out_with_their_pixel_size(tmp_path, run_dir, trial_log):
     history = read_history(run_dir / "history.csv")
     outputs = {
@@ -370,6 +371,7 @@ class _Refs(HTMLParser):
         self.text.append(data)
 
 
+@pytest.mark.slow
 def test_report_parses_and_every_reference_exists(report_path, run_dir):
     assert report_path == run_dir / "report.html"
     parser = _Refs()
@@ -430,6 +432,7 @@ def _chromium() -> str | None:
     return "/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None
 
 
+@pytest.mark.slow
 def test_report_screenshot_is_not_blank(report_path, tmp_path):
     browser = _chromium()
     if browser is None:
@@ -507,6 +510,7 @@ def gl_backend() -> str:
         pytest.skip(f"no offscreen OpenGL: {exc}")
 
 
+@pytest.mark.slow
 def test_video_frame_count_and_duration(tmp_path, trial_log, gl_backend):
     import imageio_ffmpeg
     import mujoco
@@ -569,6 +573,7 @@ def test_missing_gl_library_is_a_clear_error(tmp_path, trial_log, monkeypatch):
     assert not (tmp_path / "x.mp4").exists()
 
 
+@pytest.mark.slow
 def test_render_trial_video_with_real_scene(tmp_path, gl_backend):
     scene = video.default_scene_path()
     if not scene.is_file():
@@ -655,7 +660,9 @@ def test_require_gl_names_a_bad_mujoco_gl(monkeypatch):
 
 
 def test_bad_mujoco_gl_does_not_break_importing_the_report_modules():
-    code = "import marta.reporting.video, marta.reporting.html, marta.reporting.plots, marta.progress"
+    code = (
+        "import marta.reporting.video, marta.reporting.html, marta.reporting.plots, marta.progress"
+    )
     env = {**os.environ, "MUJOCO_GL": "invalid"}
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, check=False)
     assert proc.returncode == 0, proc.stderr.decode()[-2000:]

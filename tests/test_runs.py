@@ -73,6 +73,7 @@ def reference(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_run_directory_files(reference):
     for f in (
         "config.json",
@@ -114,6 +115,7 @@ def test_ga_best_never_decreases(reference):
     assert all(b2 >= b1 for b1, b2 in zip(best, best[1:], strict=False))
 
 
+@pytest.mark.slow
 def test_workers_1_and_2_identical(reference, tmp_path):
     out = tmp_path / "w2"
     assert _train(out, "--workers", "2") == 0
@@ -126,6 +128,7 @@ def test_existing_out_refused_unless_force(reference, capsys):
     assert "exists" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cma_writes_the_same_files(tmp_path):
     out = tmp_path / "cma"
     assert (
@@ -143,6 +146,7 @@ def test_cma_writes_the_same_files(tmp_path):
     assert len(_history(out)) == 4
 
 
+@pytest.mark.slow
 def test_kill_9_then_resume_equals_uninterrupted(reference, tmp_path):
     out = tmp_path / "killed"
     cmd = [

@@ -67,7 +67,7 @@ def reference(t: float, g: dict, region: str, cycle: int, ramp: int = 4) -> dict
     elif region == "R2":
         rknp = g["O_knP"] - df * g["C_knP"] * knee_sine  # eq. 98, second case
         lknp = g["O_knP"]  # eq. 99, second case
-        d_minus = g["D_plus"]  # DESIGN §3: D- = D+
+        d_minus = g["D_plus"]  # D- = D+ (Table 6 evolves only D+)
         shp = df * d_minus * math.sin(2 * math.pi * t / T)  # eq. 104, D-
     else:
         raise AssertionError(region)

@@ -59,6 +59,7 @@ def test_zn_step_standard_rule_exactly(sim):
     assert "K L" in r["rule"]  # the output says the rule is divided by the plant gain
 
 
+@pytest.mark.slow
 def test_qlearning_two_episodes_and_files(sim, tmp_path, capsys):
     out = tmp_path / "gains.json"
     res = tr.tune("qlearning", "waist_pitch", episodes=2, seed=3, out=out, progress=True, sim=sim)

@@ -306,7 +306,7 @@ def walk(
         conditions={"push": push.to_dict()} if push else {},
         log=first_log if log else None,
     )
-    if video_path is not None and first_log is not None:
+    if video_path is not None and log_path is not None and first_log is not None:
         from marta.reporting.video import render_trial_video
         from marta.rollout import save_log
 

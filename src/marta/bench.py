@@ -22,6 +22,7 @@ side (the loops alternate, ``repeats`` times), because shared machines are noisy
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import platform
@@ -82,7 +83,7 @@ THESIS_TRIALS = 3
 THESIS_SECONDS = 35.0
 
 #: Sizes of the two modes (quick is meant for tests and smoke checks).
-_SIZES = {
+_SIZES: dict[bool, dict[str, Any]] = {
     True: {"hot_seconds": 5.0, "repeats": 7, "batch_per_worker": 4, "eval_seconds": 3.0,
            "scaling_repeats": 2, "early_stop_genomes": 8},
     False: {"hot_seconds": 15.0, "repeats": 7, "batch_per_worker": 8, "eval_seconds": 8.0,
@@ -278,7 +279,7 @@ def hot_path(seconds: float, repeats: int) -> dict:
         logged = run_trial(exp, genome, seed, seconds, sim=sim, log=True)
         if logged.fell:
             raise RuntimeError(f"the {name} bench genome fell: its figures would be wrong")
-        loads[name] = (exp, genome, sim, logged.log["targets"])
+        loads[name] = (exp, genome, sim, logged.require_log()["targets"])
     raw_sim = loads["standing"][2]
     keys = ["raw", "sim_step"] + [
         f"{w}_{k}" for w in WORKLOADS for k in ("closed", "replay", "replay_own")
@@ -497,6 +498,10 @@ def _ray_available() -> bool:
     return True
 
 
+def _make_by_name(spec: EvalSpec, backend: str, workers: int) -> Evaluator:
+    return make_evaluator(spec, backend, workers)
+
+
 def worker_counts(max_workers: int) -> list[int]:
     """1..N for N <= 4, else 1, 2, 4, 8, ... and N (one pool start per count adds up)."""
     if max_workers <= 4:
@@ -576,7 +581,7 @@ def scaling(backends: list[str], max_workers: int, quick: bool) -> dict:
         else:  # any other registered backend, through the common factory
             check_backends([b])
             out[b] = evals_per_s(
-                lambda n, b=b: make_evaluator(spec, b, n),
+                functools.partial(_make_by_name, spec, b),
                 counts,
                 sz["batch_per_worker"],
                 sz["scaling_repeats"],
@@ -652,7 +657,7 @@ def _versions() -> dict:
 
         v["ray"] = ray.__version__
     except ImportError:
-        v["ray"] = None
+        v["ray"] = "not installed"
     return v
 
 

@@ -9,8 +9,10 @@ travel to worker processes and into `config.json`.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from marta.control.ankle import AnkleConfig
 from marta.control.decoupled import ControllerConfig
@@ -26,7 +28,7 @@ TUNED_GAINS_FILE = DATA_DIR / "tuned_gains.json"
 #: controller (a test checks the two agree; re-tuning means updating both, on purpose).
 FINAL_PITCH_GAINS: tuple[float, float, float] = (4.704355600983, 123.205906927837, 0.068805906431)
 
-#: Mild trial-to-trial variation for the thesis arms (DESIGN §6: trials differ by seeded
+#: Mild trial-to-trial variation for the thesis arms (trials differ by seeded
 #: initial joint noise, IMU noise and friction).
 THESIS_PERTURBATION = PerturbationConfig(
     joint_noise_rad=0.01,
@@ -86,7 +88,7 @@ class Experiment:
         }
 
 
-def experiment_from_dict(d: dict) -> Experiment:
+def experiment_from_dict(d: Mapping[str, Any]) -> Experiment:
     """Rebuild an `Experiment` from `Experiment.to_dict` output."""
     c = d["controller"]
     waist = WaistConfig.make(

@@ -7,7 +7,7 @@ and adds seconds with a small weight.
 
 `FITNESS` maps names to functions. Further fitness functions (e.g. an opt-in FF5) can be
 added to it; `evaluate_all` still reports only `THESIS_FITNESS` (FF1–FF4) unless asked for
-other names, so the ``marta walk --json`` keys stay as DESIGN.md §4 fixes them.
+other names, so the ``marta walk --json`` keys stay as docs/DESIGN.md fixes them.
 """
 
 from __future__ import annotations
@@ -119,7 +119,7 @@ FF5_LATERAL_WEIGHT = 0.5
 
 
 def ff5(s: EpisodeSummary) -> float:
-    """Survival-weighted forward progress (ours, opt-in; DESIGN §7 "a fitness trap").
+    """Survival-weighted forward progress (ours, opt-in: FF1-FF4 reward a dive).
 
     FF5 = 100·(max(dx, 0) − 0.5·|dy|)·(t/D)² + 20·(t/D) − 20·[fell]
 

@@ -131,12 +131,17 @@ def gait_from_dict(
             how += " with the file's controller"
         elif isinstance(d.get("gains"), Mapping):
             try:
-                gains = {k: tuple(float(x) for x in v) for k, v in d["gains"].items()}
+                gains = {k: _pid_triple(v) for k, v in d["gains"].items()}
             except (TypeError, ValueError):
                 raise MartaInputError(f"{where}gains must map joints to [kp, ki, kd]") from None
             exp = exp.with_gains(gains)
             how += " with the file's gains"
     return Gait(genome, exp, fitness, source, meta, migrated=how)
+
+
+def _pid_triple(v: Any) -> tuple[float, float, float]:
+    kp, ki, kd = (float(x) for x in v)
+    return kp, ki, kd
 
 
 def _experiment(d: Mapping[str, Any], where: str) -> Experiment:

@@ -1,6 +1,6 @@
 """Marta's joint names, groups, sensors and servo specifications.
 
-This is the only module where joint, sensor and servo names are spelled (DESIGN.md §2).
+This is the only module where joint, sensor and servo names are spelled.
 Everything else imports them from here.
 
 Sign conventions of the model (`models/marta/marta.xml`), with the robot facing +x, +y to its
@@ -68,7 +68,7 @@ ARM_SPAN_MAX_M: float = 1.038
 FOOT_MAX_LENGTH_M: float = 0.16
 FOOT_MAX_WIDTH_M: float = 0.09
 
-#: Fall criteria (DESIGN.md §2).
+#: Fall criteria: trunk tilt from vertical [deg], pelvis height as a fraction of standing.
 FALL_TILT_DEG: float = 50.0
 FALL_HEIGHT_FRACTION: float = 0.55
 

@@ -90,6 +90,16 @@ class TrialResult:
     sim_seconds: float = 0.0
     log: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
+    def require_log(self) -> dict[str, np.ndarray]:
+        """The time series (for a trial run with ``log=True``).
+
+        Raises:
+            RuntimeError: the trial was run without a log.
+        """
+        if self.log is None:
+            raise RuntimeError("this trial was run without log=True")
+        return self.log
+
     def to_dict(self) -> dict:
         """JSON-able form without the log (the `trials` entries of `marta walk --json`)."""
         d = asdict(self)
@@ -189,7 +199,7 @@ def _run_logged(
     step = sim.step
     k = 0
     while k < n:
-        if k == push_step:
+        if k == push_step and push is not None:
             sim.push(push[1], push[2])
         targets = act(state)
         if rec is not None:

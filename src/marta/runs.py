@@ -194,7 +194,7 @@ class Run:
     @classmethod
     def create(
         cls,
-        path: Path | str,
+        path: str | os.PathLike[str],
         config: TrainConfig,
         force: bool = False,
         execution: dict[str, Any] | None = None,
@@ -243,7 +243,7 @@ class Run:
         return run
 
     @classmethod
-    def open(cls, path: Path | str, generations: int | None = None) -> Run:
+    def open(cls, path: str | os.PathLike[str], generations: int | None = None) -> Run:
         """Reopen a run for `marta resume`.
 
         Args:

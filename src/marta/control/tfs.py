@@ -2,11 +2,11 @@
 
 Everything here is written in the thesis's own variables and sign convention (eq. 96–106 and
 108–109, before any mapping onto model joints; that mapping lives in the decoupled
-controller). The genome is Table 6 of the thesis (DESIGN.md §3), nine genes in this order:
+controller). The genome is Table 6 of the thesis, nine genes in this order:
 
 * ``T`` — period of one full gait cycle (two steps) [s]; sets walking speed.
 * ``D_plus`` — D+, amplitude of the shoulder pitch swing, eq. 104 [rad]. The thesis's negative
-  amplitude D− is taken equal to D+ (DESIGN.md §3), as the thesis itself does for the pelvis.
+  amplitude D− is taken equal to D+, as the thesis itself does for the pelvis.
 * ``A_plvP`` — amplitude of the pelvis (hip) pitch sine, eq. 96–97 [rad].
 * ``O_plvP`` — offset of the pelvis (hip) pitch, eq. 96–97 [rad].
 * ``A_plvR`` — amplitude of the pelvis (hip) roll sine, eq. 102–103 [rad].
@@ -331,7 +331,7 @@ def thesis_angles(
     rplvr = df * (A_plvR * np.sin(w * (t - t2_plvR)))  # eq. 102
     lplvr = rplvr.copy()  # eq. 103: both hips roll to the same side
     # Eq. 104 has a positive (D+) and a negative (D−) shoulder amplitude; Table 6 evolves
-    # only D+ and DESIGN.md §3 sets D− = D+. Kept as two names so the mapping stays visible.
+    # only D+, so D− = D+. Kept as two names so the mapping stays visible.
     D_minus = D_plus
     shp = df * np.where(in_r1, D_plus, D_minus) * s  # eq. 104
     return {
@@ -400,7 +400,7 @@ class TFSGenerator:
             self._O_knP,
             self._t2_knP,
         ) = (float(x) for x in g)
-        self._D_minus = self._D_plus  # D− = D+ (DESIGN.md §3), see thesis_angles
+        self._D_minus = self._D_plus  # D− = D+, see thesis_angles
         self._w = 2.0 * math.pi / self._T
         self._inv_T = 1.0 / self._T
         self._inv_n = 1.0 / self.ramp_cycles if self.ramp_cycles else 0.0

@@ -82,9 +82,11 @@ class WaistConfig:
             if mode not in MODES:
                 raise MartaInputError(f"waist: mode of {j} = {mode!r}; allowed: {MODES}")
         full = {j: modes.get(j, "fixed") for j in robot.WAIST_JOINTS}
-        return cls(
-            tuple(full.items()), tuple((j, tuple(map(float, g[j]))) for j in robot.WAIST_JOINTS)
-        )
+        triples = []
+        for j in robot.WAIST_JOINTS:
+            kp, ki, kd = (float(x) for x in g[j])
+            triples.append((j, (kp, ki, kd)))
+        return cls(tuple(full.items()), tuple(triples))
 
     def mode(self, joint: str) -> str:
         """Mode of one waist joint."""

@@ -72,7 +72,7 @@ def _messages_to_stderr(ray: Any) -> None:
 
     Even with ``log_to_driver=False`` the driver prints cluster errors (e.g. "(raylet) A worker
     died ...") on *stdout* from a background thread, which would corrupt the one JSON object
-    that ``marta ... --json`` prints there (DESIGN §4). Ray offers no switch for this, so the
+    that ``marta ... --json`` prints there (docs/DESIGN.md). Ray offers no switch for this, so the
     module-level printer is wrapped once; if a future Ray moves it, nothing is patched.
     """
     w = getattr(getattr(ray, "_private", None), "worker", None)
@@ -84,7 +84,7 @@ def _messages_to_stderr(ray: Any) -> None:
         return orig({**data, "is_err": True}, *args, **kw)
 
     to_stderr._marta_stderr = True  # type: ignore[attr-defined]
-    w.print_to_stdstream = to_stderr
+    w.print_to_stdstream = to_stderr  # type: ignore[union-attr]
 
 
 def init_local_ray(num_cpus: int) -> None:

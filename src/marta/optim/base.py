@@ -86,7 +86,11 @@ def option_names(cls: type[Optimizer]) -> tuple[str, ...]:
 
 
 def make_optimizer(
-    name: str, lower: Sequence[float], upper: Sequence[float], seed: int, **options: Any
+    name: str,
+    lower: Sequence[float] | np.ndarray,
+    upper: Sequence[float] | np.ndarray,
+    seed: int,
+    **options: Any,
 ) -> Optimizer:
     """Build a registered optimizer by name.
 
@@ -182,7 +186,9 @@ def check_choice(name: str, value: Any, choices: Sequence[str]) -> str:
     return str(value)
 
 
-def check_bounds(lower: Sequence[float], upper: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+def check_bounds(
+    lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Validate gene bounds and return them as read-only float64 arrays."""
     lo = np.array(lower, dtype=np.float64, copy=True)
     hi = np.array(upper, dtype=np.float64, copy=True)
@@ -235,7 +241,9 @@ class Optimizer(abc.ABC):
     #: Registry key and the ``name`` field of the state dict.
     name: ClassVar[str] = ""
 
-    def __init__(self, lower: Sequence[float], upper: Sequence[float], seed: int) -> None:
+    def __init__(
+        self, lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray, seed: int
+    ) -> None:
         self._lower, self._upper = check_bounds(lower, upper)
         self._seed = check_int("seed", seed, 0)
         self._rng = np.random.default_rng(self._seed)
@@ -286,7 +294,7 @@ class Optimizer(abc.ABC):
         return self._pending.copy()
 
     def tell(
-        self, genomes: np.ndarray | Sequence[Sequence[float]], fitness: Sequence[float]
+        self, genomes: np.ndarray | Sequence[Sequence[float]], fitness: Sequence[float] | np.ndarray
     ) -> None:
         """Report the fitness of the outstanding batch.
 

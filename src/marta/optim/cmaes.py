@@ -82,8 +82,8 @@ class CMAES(Optimizer):
 
     def __init__(
         self,
-        lower: Sequence[float],
-        upper: Sequence[float],
+        lower: Sequence[float] | np.ndarray,
+        upper: Sequence[float] | np.ndarray,
         seed: int,
         *,
         population: int | None = None,

@@ -196,8 +196,8 @@ class GeneticAlgorithm(Optimizer):
 
     def __init__(
         self,
-        lower: Sequence[float],
-        upper: Sequence[float],
+        lower: Sequence[float] | np.ndarray,
+        upper: Sequence[float] | np.ndarray,
         seed: int,
         *,
         population: int = 100,

@@ -62,14 +62,14 @@ def replay_best(
     length = seconds or run.config.get("seconds", exp.seconds)
     _say(f"replaying the best genome ({exp.name}, seed {seed}, {length:g} s) ...", quiet)
     t0 = time.perf_counter()
-    r = run_trial(exp, genome, seed, length, log=True)
-    save_log(r.log, run.path / TRIAL_LOG)
+    log = run_trial(exp, genome, seed, length, log=True).require_log()
+    save_log(log, run.path / TRIAL_LOG)
     _say(
-        f"replay done in {time.perf_counter() - t0:.1f} s ({r.log['t'].size} control steps) "
+        f"replay done in {time.perf_counter() - t0:.1f} s ({log['t'].size} control steps) "
         f"-> {run.path / TRIAL_LOG}",
         quiet,
     )
-    return r.log
+    return log
 
 
 def _frame_progress(quiet: bool) -> tuple[Callable[[int, int], None], Callable[[], None]]:

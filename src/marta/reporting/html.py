@@ -174,7 +174,8 @@ def _fmt(value: Any, digits: int = 3) -> str:
     if isinstance(value, float | np.floating):
         if not math.isfinite(value):
             return "–"
-        if value != 0 and (abs(value) >= 1e5 or abs(value) < 10 ** (-digits)):
+        x = float(value)
+        if x != 0 and (abs(x) >= 1e5 or abs(x) < 10.0 ** (-digits)):
             return f"{value:.{digits}g}"
         return f"{value:.{digits}f}"
     if isinstance(value, dict | list):
@@ -257,7 +258,7 @@ def _genome_section(best: Mapping[str, Any]) -> str:
     for name in order:
         value = _finite(genome[name])
         lo, hi, unit = bounds.get(name, (None, None, ""))
-        if value is not None and lo is not None and hi > lo:
+        if value is not None and lo is not None and hi is not None and hi > lo:
             frac = (value - lo) / (hi - lo)
             out = " out" if not 0.0 <= frac <= 1.0 else ""
             pct = min(max(frac, 0.0), 1.0) * 100.0

@@ -80,6 +80,6 @@ class ImuEuler:
             # pitch = asin(2(wy - zx)), clipped as np.clip does (NaN passes through)
             a = (w * y - z * x) * 2.0
             sin.append(-1.0 if a < -1.0 else (1.0 if a > 1.0 else a))
-        self._pack(self._buf, 0, *num, *den, *sin)
+        self._pack(self._buf, 0, *num, *den, *sin)  # type: ignore[arg-type]  # ndarray is a buffer
         np.arctan2(self._num, self._den, out=self._out)
         np.arcsin(self._sin, out=self._out_pitch)

@@ -11,7 +11,7 @@ sensor model from `marta.sim.sensors`.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -174,7 +174,7 @@ class Simulator:
         self._noise_rows: list[np.ndarray] = list(self._noise_block)
         # What `_read_sensors` refreshes (see `reading_only`); everything by default.
         self._read_q = self._read_force = True
-        self._euler_read = self._euler
+        self._euler_read: Callable[[], None] = self._euler
         self._rpy_read = self._rpy
         self._noise_read = self._noise_rows
         self._noise_next = 0

@@ -89,13 +89,20 @@ STEP_SECONDS = 1.5
 #: Largest overshoot of the step response accepted for the tangent fit (fraction).
 STEP_MAX_OVERSHOOT = 0.4
 
+
+def _rounded(values: Any, digits: int | None = 12) -> tuple[float, float, float]:
+    """(kp, ki, kd) as floats, rounded to `digits` decimals (None: not rounded)."""
+    kp, ki, kd = (float(v) if digits is None else round(float(v), digits) for v in values)
+    return kp, ki, kd
+
+
 # ---- Q-learning ----------------------------------------------------------------------------
 #: Grid steps (kp, ki [1/s], kd [s]): the thesis's (0.1, 0.001, 0.1) per-step steps at its
 #: 50 ms control step, i.e. `from_discrete(THESIS_STEPS)` = (0.1, 0.02, 0.005).
-ROBOT_STEPS: tuple[float, float, float] = tuple(round(s, 12) for s in from_discrete(THESIS_STEPS))
+ROBOT_STEPS: tuple[float, float, float] = _rounded(from_discrete(THESIS_STEPS))
 #: The thesis's start gains in continuous units, used if the ZN start cannot be measured.
-THESIS_START_CONTINUOUS: tuple[float, float, float] = tuple(
-    round(g, 12) for g in from_discrete(THESIS_START_GAINS.as_tuple())
+THESIS_START_CONTINUOUS: tuple[float, float, float] = _rounded(
+    from_discrete(THESIS_START_GAINS.as_tuple())
 )
 #: Actions per Q-learning episode (the thesis does not give it; the generic default is 10):
 #: 20 lets one episode reach kp ± 2 or kd ± 0.1 s from the start.
@@ -326,7 +333,7 @@ class RobotReward:
         """
         from marta.rollout import make_controller
 
-        g = gains.as_tuple() if isinstance(gains, PIDGains) else tuple(map(float, gains))
+        g = gains.as_tuple() if isinstance(gains, PIDGains) else _rounded(gains, None)
         sim = self.sim
         waist = WaistConfig.make({self.joint: "PID"}, {self.joint: g})
         ctrl = make_controller(ControllerConfig(waist=waist), None, sim)
@@ -441,7 +448,8 @@ def _zn_step(plant: WaistPlant, show: bool) -> dict[str, Any]:
     out: dict[str, Any] = {"found": res.found, "reason": res.reason}
     if res.found and res.gains is not None:
         out.update(res.gains.to_dict())
-        overshoot = max(0.0, float(np.max((y - y[0]) / (res.K * STEP_RAD))) - 1.0)
+        gain = res.K if res.K is not None else math.nan
+        overshoot = max(0.0, float(np.max((y - y[0]) / (gain * STEP_RAD))) - 1.0)
         out["overshoot"] = overshoot
         if overshoot > 0.1:
             out["note"] = (
@@ -651,10 +659,8 @@ def tune(
         reason=reason,
         details=body,
         # The thesis's figures in the same continuous units, for comparison.
-        table7=tuple(round(g, 12) for g in TABLE7_GAINS[joint]),
-        thesis_qlearning=(
-            tuple(round(g, 12) for g in THESIS_QLEARNING_PITCH) if joint == "waist_pitch" else None
-        ),
+        table7=_rounded(TABLE7_GAINS[joint]),
+        thesis_qlearning=_rounded(THESIS_QLEARNING_PITCH) if joint == "waist_pitch" else None,
     )
     if out_path is None:
         return result
