@@ -20,26 +20,35 @@ from pathlib import Path
 
 import numpy as np
 
+from marta.config import TrainConfig
+from marta.rundir import EVALUATIONS, RunDir
 
-def first_stable(run: Path, min_dx_m: float | None = None) -> int | None:
+
+def evaluation_rows(run: RunDir) -> list[dict[str, str]]:
+    """The committed rows of a run's evaluations.csv (`RunDir` counts them, we read them)."""
+    with (run.path / EVALUATIONS).open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    return rows if run.n_evaluations is None else rows[: run.n_evaluations]
+
+
+def first_stable(run: RunDir, min_dx_m: float | None = None) -> int | None:
     """1-based count of evaluations up to and including the first all-trials-up genome.
 
     With `min_dx_m`, the genome must also have walked at least that far on average (a
     robot that stands still for 35 s "stays up" too).
     """
-    cfg = json.loads((run / "config.json").read_text())
-    seconds, trials = float(cfg["seconds"]), int(cfg["trials"])
-    with open(run / "evaluations.csv", newline="") as f:
-        for k, row in enumerate(csv.DictReader(f), 1):
-            if (
-                row["status"] == "ok"
-                and all(
-                    row[f"t{i}_fell"] == "0" and float(row[f"t{i}_time_s"]) >= seconds
-                    for i in range(trials)
-                )
-                and (min_dx_m is None or float(row["mean_dx_m"]) >= min_dx_m)
-            ):
-                return k
+    cfg = TrainConfig.from_dict(run.config)
+    seconds, trials = float(cfg.seconds), int(cfg.trials)
+    for k, row in enumerate(evaluation_rows(run), 1):
+        if (
+            row["status"] == "ok"
+            and all(
+                row[f"t{i}_fell"] == "0" and float(row[f"t{i}_time_s"]) >= seconds
+                for i in range(trials)
+            )
+            and (min_dx_m is None or float(row["mean_dx_m"]) >= min_dx_m)
+        ):
+            return k
     return None
 
 
@@ -49,14 +58,9 @@ def _median_or_none(xs: list[int | None]) -> float | None:
     return med if np.isfinite(med) else None
 
 
-def curve(run: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(evaluations, best-so-far fitness) per generation."""
-    with open(run / "history.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    return (
-        np.array([float(r["evaluations"]) for r in rows]),
-        np.array([float(r["best"]) for r in rows]),
-    )
+def curve(run: RunDir) -> tuple[np.ndarray, np.ndarray]:
+    """(evaluations, best-so-far fitness) per generation, from history.csv."""
+    return run.history["evaluations"], run.history["best"]
 
 
 def main() -> int:
@@ -69,15 +73,16 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     by_opt: dict[str, list[dict]] = {}
     for r in map(Path, a.runs):
-        cfg = json.loads((r / "config.json").read_text())
-        ev, best = curve(r)
-        by_opt.setdefault(cfg["optimizer"], []).append(
+        run = RunDir.read(r)
+        cfg = TrainConfig.from_dict(run.config)
+        ev, best = curve(run)
+        by_opt.setdefault(cfg.optimizer, []).append(
             {
                 "run": str(r),
-                "seed": cfg["seed"],
-                "fitness_name": cfg["fitness"],
-                "first_stable": first_stable(r),
-                "first_walker_1m": first_stable(r, 1.0),
+                "seed": cfg.seed,
+                "fitness_name": cfg.fitness,
+                "first_stable": first_stable(run),
+                "first_walker_1m": first_stable(run, 1.0),
                 "evaluations": int(ev[-1]),
                 "best": float(best[-1]),
                 "ev": ev,

@@ -16,38 +16,49 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from marta.atomic import atomic_write_json
+from marta.config import TrainConfig
 from marta.control.tfs import GENE_NAMES
 from marta.evaluation import EvalSpec, ProcessEvaluator
-from marta.experiments import experiment_from_dict
+from marta.experiments import Experiment
+from marta.rundir import EVALUATIONS, RunDir
 
 
-def candidates(runs: list[Path], top: int) -> tuple[list[dict], dict, str]:
+def evaluation_rows(run: RunDir) -> list[dict[str, str]]:
+    """The committed rows of a run's evaluations.csv (`RunDir` counts them, we read them)."""
+    with (run.path / EVALUATIONS).open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    return rows if run.n_evaluations is None else rows[: run.n_evaluations]
+
+
+def candidates(runs: list[Path], top: int) -> tuple[list[dict], Experiment, str]:
     """The `top` best distinct genomes over the runs, and the runs' (common) experiment."""
-    rows, experiment, fitness = [], None, None
-    for run in runs:
-        cfg = json.loads((run / "config.json").read_text())
+    rows: list[dict] = []
+    experiment: Experiment | None = None
+    fitness = ""
+    for path in runs:
+        run = RunDir.read(path)
+        cfg = TrainConfig.from_dict(run.config)
         if experiment is None:
-            experiment, fitness = cfg["experiment"], cfg["fitness"]
-        elif cfg["experiment"] != experiment or cfg["fitness"] != fitness:
-            sys.exit(f"select_gait: {run} has another experiment or fitness than {runs[0]}")
-        with open(run / "evaluations.csv", newline="") as f:
-            for r in csv.DictReader(f):
-                if r["status"] == "ok":
-                    rows.append(
-                        {
-                            "run": str(run),
-                            "genome_id": int(r["genome_id"]),
-                            "fitness": float(r["fitness"]),
-                            "genome": [float(r[g]) for g in GENE_NAMES],
-                        }
-                    )
+            experiment, fitness = cfg.experiment, cfg.fitness
+        elif cfg.experiment.to_dict() != experiment.to_dict() or cfg.fitness != fitness:
+            sys.exit(f"select_gait: {path} has another experiment or fitness than {runs[0]}")
+        for r in evaluation_rows(run):
+            if r["status"] == "ok":
+                rows.append(
+                    {
+                        "run": str(path),
+                        "genome_id": int(r["genome_id"]),
+                        "fitness": float(r["fitness"]),
+                        "genome": [float(r[g]) for g in GENE_NAMES],
+                    }
+                )
+    assert experiment is not None  # argparse requires at least one run
     rows.sort(key=lambda r: (-r["fitness"], r["run"], r["genome_id"]))
     out, seen = [], set()
     for r in rows:
@@ -73,7 +84,7 @@ def main() -> None:
     ap.add_argument("--best", type=Path, help="also write the winner as a genome JSON")
     a = ap.parse_args()
     cands, experiment, fitness = candidates(a.runs, a.top)
-    spec = EvalSpec.make(experiment_from_dict(experiment), fitness, a.trials, a.seconds, a.seed)
+    spec = EvalSpec.make(experiment, fitness, a.trials, a.seconds, a.seed)
     genomes = np.array([c["genome"] for c in cands])
     with ProcessEvaluator(spec, a.workers) as ev:
         results = ev.evaluate([0] * len(cands), genomes)
@@ -106,7 +117,7 @@ def main() -> None:
         a.out,
         {
             "command": " ".join(sys.argv),
-            "experiment": experiment["name"],
+            "experiment": experiment.name,
             "fitness": fitness,
             "trials": a.trials,
             "seconds": a.seconds,

@@ -16,22 +16,25 @@ from pathlib import Path
 
 import numpy as np
 
+from marta.config import TrainConfig
+from marta.rundir import BEST, RunDir
+
 
 def load(run: Path) -> dict:
-    """Figures of one run."""
-    best = json.loads((run / "best.json").read_text())
-    cfg = json.loads((run / "config.json").read_text())
-    hist = (run / "history.csv").read_text().strip().splitlines()
-    last = dict(zip(hist[0].split(","), hist[-1].split(","), strict=True))
+    """Figures of one run (read through `marta.rundir.RunDir`: committed rows only)."""
+    rd = RunDir.read(run)
+    cfg = TrainConfig.from_dict(rd.config)
+    best = rd.best
     tr = best["trials"]
     return {
         "run": run.name,
         "arm": run.name.rsplit("_s", 1)[0],
-        "seed": cfg["seed"],
-        "experiment": cfg["experiment"]["name"],
-        "fitness_name": cfg["fitness"],
-        "evaluations": int(last["evaluations"]),
-        "generations": len(hist) - 1,
+        "seed": cfg.seed,
+        "experiment": cfg.experiment.name,
+        "fitness_name": cfg.fitness,
+        "evaluations": int(rd.history["evaluations"][-1]),
+        # history rows: the initial population (generation 0) and every generation after it
+        "generations": len(rd.history["generation"]),
         "best": float(best["fitness"]),
         "dx_m": float(np.mean([t["dx_m"] for t in tr])),
         "abs_dy_m": float(np.mean([abs(t["dy_m"]) for t in tr])),
@@ -48,7 +51,7 @@ def main() -> int:
     p.add_argument("runs", nargs="+")
     p.add_argument("--json", default=None)
     a = p.parse_args()
-    rows = [load(Path(r)) for r in a.runs if (Path(r) / "best.json").exists()]
+    rows = [load(Path(r)) for r in a.runs if (Path(r) / BEST).exists()]
     print(
         "| run | experiment | fitness | evaluations | best fitness | best dx [m] | "
         "best abs(dy) [m] | time up [s] | trials fallen |"

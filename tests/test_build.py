@@ -98,3 +98,28 @@ def test_compare_prints_table(run_dir, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "EXP-05" in out and "|" in out
     assert (tmp_path / "compare.png").is_file()
+
+
+@pytest.mark.slow
+def test_links_at_output_names_are_replaced_not_followed(tmp_path):
+    """A symbolic link planted at best_trial.npz or a figure is replaced; its target stays."""
+    import os
+
+    from marta.cli import main
+
+    run = tmp_path / "run"
+    args = ["train", "--experiment", "EXP-05", "--population", "4", "--generations", "1",
+            "--trials", "1", "--seconds", "1", "--backend", "serial", "--quiet",
+            "--out", str(run)]  # fmt: skip
+    assert main(args) == 0
+    victim = tmp_path / "system_file"
+    victim.write_text("do not touch")
+    (run / "figures").mkdir()
+    targets = [run / "best_trial.npz", run / "figures" / "history.png",
+               run / "report.html"]  # fmt: skip
+    for t in targets:
+        os.symlink(victim, t)
+    assert main(["report", str(run), "--no-video"]) == 0
+    assert victim.read_text() == "do not touch"
+    for t in targets:
+        assert not t.is_symlink() and t.stat().st_size > 0

@@ -1,6 +1,7 @@
 import csv
 import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -139,3 +140,112 @@ def test_shipped_gait_walks_randomised_trials(capsys):
     for t in out["trials"]:
         assert not t["fell"] and t["dx_m"] > 2.0, t
         assert t["perturbation"]["joint_noise_rad"] >= 0.02
+
+
+# ------------------------------------------------------------------ bad input is exit 2, one line
+def _bad_files(tmp: Path) -> dict[str, Path]:
+    from pathlib import Path
+
+    files = {
+        "huge_int": '{"T": 1' + "0" * 5000 + "}",
+        "deep": "[" * 100000 + "]" * 100000,
+        "strings_gains": '{"gains": {"waist_pitch": ["1", "0", "0"]}}',
+        "bool_gains": '{"gains": {"waist_pitch": [true, 0, 0]}}',
+        "empty_gains": "{}",
+        "empty_inner_gains": '{"gains": {}}',
+    }
+    out = {}
+    for name, text in files.items():
+        p = Path(tmp) / f"{name}.json"
+        p.write_text(text)
+        out[name] = p
+    out["afile"] = Path(tmp) / "afile.txt"
+    out["afile"].write_text("x")
+    ro = Path(tmp) / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    out["ro"] = ro
+    out["dangling"] = Path(tmp) / "dangling"
+    out["dangling"].symlink_to(Path(tmp) / "nowhere" / "at_all")
+    return out
+
+
+BAD_ARGV = [
+    ["walk", "--genome", "{huge_int}"],
+    ["walk", "--genome", "{deep}"],
+    ["trajectory", "--genome", "{deep}"],
+    ["walk", "--gains", "{strings_gains}", "--trials", "1", "--seconds", "1"],
+    ["walk", "--gains", "{bool_gains}", "--trials", "1", "--seconds", "1"],
+    ["walk", "--gains", "{empty_gains}", "--trials", "1", "--seconds", "1"],
+    ["stand", "--waist", "pid", "--gains", "{empty_inner_gains}"],
+    ["stand", "--seed", "-1"],
+    ["tune", "--method", "zn-step", "--seed", "-1"],
+    ["walk", "--seed", "-1"],
+    ["walk", "--seed", str(2**64)],
+    ["walk", "--seed", str(2**70)],
+    ["train", "--experiment", "EXP-05", "--seed", "-1", "--out", "{tmp}/t"],
+    ["train", "--experiment", "EXP-05", "--out", "{afile}"],
+    ["train", "--experiment", "EXP-05", "--out", "{ro}/sub"],
+    ["train", "--experiment", "EXP-05", "--out", "{dangling}"],
+    ["train", "--experiment", "EXP-05", "--out", "/proc/marta-run"],
+    ["train", "--experiment", "EXP-05", "--out", "{tmp}/g", "--generations", "1000000000000"],
+    ["train", "--experiment", "EXP-05", "--out", "{tmp}/w", "--workers", "4096"],
+    ["train", "--experiment", "EXP-05", "--out", "{tmp}/r", "--ray-address", "1.2.3.4:1"],
+    ["train", "--experiment", "EXP-05", "--out", "{tmp}/s", "--sigma0", "0.1"],
+    ["tune", "--method", "zn-step", "--out", "{afile}/x.json"],
+    ["tune", "--method", "zn-step", "--out", "{ro}/x.json"],
+    ["tune", "--method", "zn-step", "--episodes", "5"],
+    ["compare", "results/cost/ga_s1", "--out", "{afile}"],
+    ["compare", "results/cost/ga_s1", "--out", "{ro}"],
+    ["walk", "--trials", "1", "--seconds", "1", "--video", "{ro}/v.mp4"],
+    ["walk", "--trials", "1", "--seconds", "1", "--video", "{tmp}/v.npz"],
+    ["walk", "--trials", "1", "--seconds", "1", "--video", "{afile}/v.mp4"],
+    ["report", "{afile}"],
+    ["report", "{tmp}"],
+    ["stand", "--push-at", "3"],
+    ["walk", "--push-dir", "+y"],
+    ["stand", "--waist", "fixed", "--gains", "{empty_inner_gains}"],
+    ["bench", "--backends", "gpu"],
+    ["resume", "{afile}"],
+    ["view"],
+]
+
+
+@pytest.mark.parametrize("argv", BAD_ARGV, ids=lambda a: " ".join(a)[:60])
+def test_bad_input_is_exit_2_with_one_line(argv, tmp_path, capsys, monkeypatch):
+    import os
+
+    if os.geteuid() == 0 and any("{ro}" in a for a in argv):
+        pytest.skip("root writes through read-only modes")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    files = _bad_files(tmp_path)
+    fmt = {k: str(v) for k, v in files.items()} | {"tmp": str(tmp_path)}
+    args = [a.format(**fmt) for a in argv]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and len(err.splitlines()) == 1, err
+    assert "internal failure" not in err
+
+
+def test_version_and_help_show_defaults(capsys):
+    from marta import __version__
+
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert __version__ in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    out = capsys.readouterr().out
+    assert "(default: 100)" in out and "--ray-address" in out
+
+
+def test_every_flag_has_help():
+    from marta.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    for name, sp in sub.choices.items():
+        for action in sp._actions:
+            if action.dest != "help":
+                assert action.help, f"marta {name} {action.option_strings} has no help"

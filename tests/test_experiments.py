@@ -58,7 +58,11 @@ def test_gains_file_forms(tmp_path):
     e = get_experiment("EXP-05").with_gains(load_gains_file(b))
     assert e.controller.waist.gain("waist_roll") == (1.0, 0.0, 0.2)
     for bad, msg in [
-        ({"gains": {"hip": [1, 2, 3]}}, "unknown joint"),
+        ({"gains": {"hip": [1, 2, 3]}}, "unknown field.*hip.*waist_pitch"),
+        ({"gains": {"waist_roll": ["1", 0, 0]}}, "kp.*number"),
+        ({"gains": {"waist_roll": [True, 0, 0]}}, "kp"),
+        ({"gains": {}}, "gains"),
+        ({}, "object|field"),
         ({"gains": {"waist_roll": [1, -2, 3]}}, "ki"),
         ([1, 2], "object"),
     ]:

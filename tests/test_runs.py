@@ -251,3 +251,211 @@ def test_bad_train_arguments(bad, tmp_path, capsys):
     assert main(args) == 2
     assert not (tmp_path / "x").exists()
     assert capsys.readouterr().err.startswith("error:")
+
+
+# ------------------------------------------------- nothing lost, nothing overwritten
+def _tiny_args(out: Path, *extra: str) -> list[str]:
+    return ["train", "--experiment", "EXP-05", "--population", "4", "--generations", "1",
+            "--trials", "1", "--seconds", "0.5", "--backend", "serial", "--quiet",
+            "--out", str(out), *extra]  # fmt: skip
+
+
+def test_force_refuses_a_directory_that_is_not_a_run(tmp_path, capsys):
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    (docs / "thesis.pdf").write_text("precious")
+    assert main(_tiny_args(docs, "--force")) == 2
+    assert "not a marta run" in capsys.readouterr().err
+    assert (docs / "thesis.pdf").read_text() == "precious"
+    # a real run with a foreign file in it is refused too
+    run = tmp_path / "run"
+    assert main(_tiny_args(run)) == 0
+    (run / "notes.txt").write_text("mine")
+    assert main(_tiny_args(run, "--force")) == 2
+    assert (run / "notes.txt").read_text() == "mine"
+    (run / "notes.txt").unlink()
+    assert main(_tiny_args(run, "--force")) == 0  # a plain run is replaced
+
+
+@pytest.mark.parametrize("target", [".", "..", "~", "/"])
+def test_force_never_deletes_cwd_parents_home_or_root(tmp_path, monkeypatch, target, capsys):
+    work = tmp_path / "w"
+    work.mkdir()
+    (work / "keep.txt").write_text("x")
+    monkeypatch.chdir(work)
+    out = str(Path(target).expanduser())
+    assert main(_tiny_args(Path(out), "--force")) == 2
+    assert (work / "keep.txt").exists()
+    assert capsys.readouterr().err.startswith("error:")
+
+
+STANDING = {"T": 0.8, "D_plus": 0.0, "A_plvP": 0.0, "O_plvP": 0.12, "A_plvR": 0.0,
+            "t2_plvR": 0.0, "C_knP": 0.0, "O_knP": -0.25, "t2_knP": 0.0}  # fmt: skip
+
+
+@pytest.mark.slow
+def test_second_writer_is_refused_while_the_first_trains(tmp_path):
+    out = tmp_path / "held"
+    g = tmp_path / "standing.json"
+    g.write_text(json.dumps(STANDING))
+    # genomes that stand for the whole trial, so the first training lasts long enough
+    args = ["train", "--experiment", "EXP-05", "--optimizer", "cma", "--init-genome", str(g),
+            "--sigma0", "0.0001", "--population", "4", "--generations", "12", "--trials", "1",
+            "--seconds", "3", "--backend", "serial", "--quiet", "--out", str(out)]  # fmt: skip
+    first = subprocess.Popen([sys.executable, "-m", "marta.cli", *args],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    deadline = time.monotonic() + 60
+    while not (out / "status.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    second = subprocess.run([sys.executable, "-m", "marta.cli", *args, "--force"],
+                            capture_output=True, text=True)  # fmt: skip
+    resume = subprocess.run([sys.executable, "-m", "marta.cli", "resume", str(out),
+                             "--quiet"], capture_output=True, text=True)  # fmt: skip
+    assert first.poll() is None, "the first training ended too soon for this test"
+    assert first.wait(timeout=300) == 0
+    for r in (second, resume):
+        assert r.returncode == 2, r.stderr
+        assert f"pid {first.pid}" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    status = json.loads((out / "status.json").read_text())
+    assert status["state"] == "complete" and status["pid"] == first.pid
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["seed"] == 100 and cfg["generations"] == 12
+    assert len((out / "history.csv").read_text().splitlines()) == 13
+
+
+@pytest.mark.slow
+def test_resume_never_dials_what_config_json_says(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(_tiny_args(out)) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    cfg.update(backend="ray", ray_address="10.255.255.1:6379", workers=64)
+    atomic_write_json(out / "config.json", cfg)
+    t0 = time.monotonic()
+    assert main(["resume", str(out), "--generations", "2", "--backend", "serial", "--quiet",
+                 "--json"]) == 0  # fmt: skip
+    assert time.monotonic() - t0 < 60
+    assert "ray" not in capsys.readouterr().err.lower()
+
+
+@pytest.mark.slow
+def test_kill_9_of_a_two_worker_training_leaves_no_process(tmp_path):
+    out = tmp_path / "k"
+    args = [
+        "train",
+        "--experiment",
+        "EXP-05",
+        "--population",
+        "8",
+        "--generations",
+        "50",
+        "--trials",
+        "1",
+        "--seconds",
+        "5",
+        "--workers",
+        "2",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
+    p = subprocess.Popen([sys.executable, "-m", "marta.cli", *args],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    children: list[int] = []
+    deadline = time.monotonic() + 60
+    while len(children) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+        children = _descendants(p.pid)
+    assert children, "the training never started its workers"
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and [c for c in children if _running(c)]:
+        time.sleep(0.1)
+    assert [c for c in children if _running(c)] == []
+
+
+def _descendants(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            if ppid == pid:
+                out.append(int(d.name))
+    return out + [g for c in out for g in _descendants(c)]
+
+
+def _running(pid: int) -> bool:
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("history_rows", -1),
+        ("best", None),
+        ("next_genome_id", -5),
+        ("evaluation_rows", "7"),
+        ("sim_seconds", "fast"),
+    ],
+)
+def test_hand_edited_checkpoint_is_refused(tmp_path, field, value, capsys):
+    out = tmp_path / "c"
+    assert main(_tiny_args(out)) == 0
+    ck = json.loads((out / "checkpoint.json").read_text())
+    ck[field] = value
+    atomic_write_json(out / "checkpoint.json", ck)
+    before = {f.name: f.read_bytes() for f in out.iterdir() if f.is_file()}
+    capsys.readouterr()
+    assert main(["resume", str(out), "--generations", "2", "--backend", "serial", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert field in err and len(err.strip().splitlines()) == 1
+    after = {f.name: f.read_bytes() for f in out.iterdir() if f.is_file()}
+    assert before == after
+
+
+def test_resume_cannot_shrink_a_run(tmp_path, capsys):
+    out = tmp_path / "s"
+    args = _tiny_args(out)
+    args[args.index("--generations") + 1] = "3"
+    assert main(args) == 0
+    assert main(["resume", str(out), "--generations", "1", "--quiet"]) == 2
+    assert "fewer" in capsys.readouterr().err
+    assert json.loads((out / "config.json").read_text())["generations"] == 3
+
+
+def test_interrupted_status_and_stale_running(tmp_path):
+    from marta.rundir import RunDir
+
+    out = tmp_path / "st"
+    assert main(_tiny_args(out)) == 0
+    status = json.loads((out / "status.json").read_text())
+    atomic_write_json(out / "status.json", {**status, "state": "running", "pid": 2**22 + 12345})
+    assert RunDir.read(out).state == "stopped"
+
+
+@pytest.mark.slow
+def test_sigterm_is_like_ctrl_c(tmp_path):
+    out = tmp_path / "term"
+    g = tmp_path / "standing.json"
+    g.write_text(json.dumps(STANDING))
+    args = ["train", "--experiment", "EXP-05", "--optimizer", "cma", "--init-genome", str(g),
+            "--sigma0", "0.0001", "--population", "4", "--generations", "30", "--trials", "1",
+            "--seconds", "3", "--backend", "serial", "--quiet", "--out", str(out)]  # fmt: skip
+    p = subprocess.Popen([sys.executable, "-m", "marta.cli", *args],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.monotonic() + 60
+    while not (out / "checkpoint.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130
+    assert f"resume with `marta resume {out}`" in err
+    assert json.loads((out / "status.json").read_text())["state"] == "interrupted"
+    assert main(["resume", str(out), "--backend", "serial", "--quiet"]) == 0
+    assert json.loads((out / "status.json").read_text())["state"] == "complete"

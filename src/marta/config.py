@@ -172,14 +172,21 @@ class TrainConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> TrainConfig:
-        """Inverse of `to_dict`; keys that do not decide results are ignored.
+    def from_dict(cls, d: Mapping[str, Any], source: str = "config") -> TrainConfig:
+        """Inverse of `to_dict`, checked against `schemas.CONFIG`.
+
+        Keys that do not decide results (versions, the execution record) are ignored.
+
+        Args:
+            d: The parsed config.json.
+            source: The file, for messages.
 
         Raises:
             MartaInputError: a missing or wrongly typed field (named).
         """
-        if not isinstance(d, Mapping):
-            raise MartaInputError("config: expected a JSON object")
+        from marta.schemas import CONFIG, validate
+
+        validate(d, CONFIG, source)
         try:
             exp = d["experiment"]
             if not isinstance(exp, Mapping):

@@ -8,7 +8,6 @@ travel to worker processes and into `config.json`.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -16,8 +15,9 @@ from typing import Any
 
 from marta.control.ankle import AnkleConfig
 from marta.control.decoupled import ControllerConfig
-from marta.control.waist import TABLE7_GAINS, WaistConfig
+from marta.control.waist import WaistConfig
 from marta.errors import MartaInputError
+from marta.schemas import GAINS, read_json, validate
 from marta.sim import ROBUST_PERTURBATION, PerturbationConfig, SimConfig
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -128,46 +128,26 @@ def _arm(
 
 
 def load_gains_file(path: str | Path) -> dict[str, tuple[float, float, float]]:
-    """Read waist gains written by `marta tune` or by hand.
+    """Read waist gains written by `marta tune` or by hand (`schemas.GAINS`).
 
     Accepted forms: ``{"joint": "waist_pitch", "kp": .., "ki": .., "kd": ..}`` (one joint, as
-    `marta tune --json` prints) or ``{"gains": {"waist_pitch": [kp, ki, kd], ...}}``.
+    `marta tune --json` prints) or ``{"gains": {"waist_pitch": [kp, ki, kd], ...}}``; every
+    gain a number in [0, 1e4): kp [rad/rad], ki [1/s], kd [s].
 
     Raises:
-        MartaInputError: unreadable file, bad JSON, unknown joint, or a negative/non-finite gain.
+        MartaInputError: unreadable file, bad JSON, unknown joint, or a gain that is not a
+            number in range (one line naming the file and the field).
     """
     p = Path(path)
-    try:
-        d = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise MartaInputError(f"gains file not found: {p}") from None
-    except (OSError, json.JSONDecodeError) as e:
-        raise MartaInputError(f"gains file {p} is not valid JSON: {e}") from None
-    if not isinstance(d, dict):
-        raise MartaInputError(f"gains file {p}: expected a JSON object")
-    if "gains" in d and isinstance(d["gains"], dict):
+    d = read_json(p, "gains file")
+    validate(d, GAINS, f"gains file {p}")
+    if "gains" in d:
         raw = d["gains"]
-    elif {"joint", "kp", "ki", "kd"} <= set(d):
-        raw = {d["joint"]: [d["kp"], d["ki"], d["kd"]]}
     else:
-        raise MartaInputError(
-            f"gains file {p}: expected {{'gains': {{joint: [kp, ki, kd]}}}} or "
-            "{'joint', 'kp', 'ki', 'kd'}"
-        )
+        raw = {d["joint"]: [d["kp"], d["ki"], d["kd"]]}
     out: dict[str, tuple[float, float, float]] = {}
-    for joint, v in raw.items():
-        if joint not in TABLE7_GAINS:
-            raise MartaInputError(
-                f"gains file {p}: unknown joint {joint!r}; allowed: {', '.join(TABLE7_GAINS)}"
-            )
-        try:
-            kp, ki, kd = (float(x) for x in v)
-        except (TypeError, ValueError):
-            raise MartaInputError(f"gains file {p}: {joint} must be [kp, ki, kd]") from None
-        for n, x in (("kp", kp), ("ki", ki), ("kd", kd)):
-            if not (x == x and 0.0 <= x < 1e4):
-                raise MartaInputError(f"gains file {p}: {joint}.{n} = {x} is outside [0, 1e4)")
-        out[joint] = (kp, ki, kd)
+    for joint, (kp, ki, kd) in raw.items():
+        out[joint] = (float(kp), float(ki), float(kd))
     return out
 
 

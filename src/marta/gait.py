@@ -31,6 +31,7 @@ from marta.atomic import atomic_write_json
 from marta.control.tfs import genome_from_dict, genome_to_dict
 from marta.errors import MartaInputError
 from marta.experiments import Experiment, experiment_from_dict, get_experiment
+from marta.schemas import GAIT, read_json, validate
 
 GAIT_FORMAT = "marta-gait/2"
 SHIPPED_GAIT = Path(__file__).resolve().parent / "data" / "best_gait.json"
@@ -113,8 +114,8 @@ def gait_from_dict(
     if fmt is not None:
         if fmt != GAIT_FORMAT:
             raise MartaInputError(f"{where}format {fmt!r} is not {GAIT_FORMAT!r}")
-        if not isinstance(exp_field, Mapping):
-            raise MartaInputError(f"{where}experiment must be a JSON object")
+        validate(d, GAIT, where.rstrip(": "))
+        assert isinstance(exp_field, Mapping)
         return Gait(genome, _experiment(exp_field, where), fitness, source, meta)
     # Format 1: "experiment" was the registry name.
     name = exp_field if isinstance(exp_field, str) else DEFAULT_EXPERIMENT
@@ -151,27 +152,6 @@ def _experiment(d: Mapping[str, Any], where: str) -> Experiment:
         raise MartaInputError(f"{where}{e}") from None
     except (KeyError, TypeError, ValueError, AttributeError) as e:
         raise MartaInputError(f"{where}bad experiment ({type(e).__name__}: {e})") from None
-
-
-def read_json(path: Path, what: str) -> Any:
-    """Parse a user's JSON file (json only: never unpickled or evaluated).
-
-    Raises:
-        MartaInputError: missing, unreadable, or not JSON (one line naming the file).
-    """
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MartaInputError(f"{what}: file not found: {path}") from None
-    except IsADirectoryError:
-        raise MartaInputError(f"{what}: {path} is a directory, not a file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise MartaInputError(f"{what}: cannot read {path}: {e}") from None
-    try:
-        return json.loads(text)
-    except (ValueError, RecursionError) as e:
-        msg = str(e).splitlines()[0][:120] if str(e) else type(e).__name__
-        raise MartaInputError(f"{what}: {path} is not valid JSON ({msg})") from None
 
 
 def load_gait(path: str | os.PathLike[str] | None = None) -> Gait:

@@ -48,6 +48,8 @@ from marta.rundir import (
     evaluation_columns,
     read_json_object,
 )
+from marta.schemas import CHECKPOINT as CHECKPOINT_SCHEMA
+from marta.schemas import validate
 
 LOCK = ".marta.lock"
 
@@ -260,7 +262,7 @@ class Run:
             raise MartaInputError(f"{path} is not a run directory")
         if not cfg_file.is_file():
             raise MartaInputError(f"{path} is not a run directory (no config.json)")
-        config = TrainConfig.from_dict(read_json_object(cfg_file))
+        config = TrainConfig.from_dict(read_json_object(cfg_file), str(cfg_file))
         lock = RunLock(path)
         try:
             run = cls._load(path, config, generations, lock)
@@ -277,6 +279,7 @@ class Run:
         if ck is not None:
             if ck.get("format") != CHECKPOINT_FORMAT:
                 raise MartaInputError(f"{ck_file} is not a Marta checkpoint ({CHECKPOINT_FORMAT})")
+            validate(ck, CHECKPOINT_SCHEMA, str(ck_file))
             if ck.get("config_hash") != config.result_hash():
                 raise MartaInputError(
                     f"{ck_file} belongs to a different run configuration than {path / CONFIG}; "

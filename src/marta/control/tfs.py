@@ -556,6 +556,7 @@ def write_trajectory_csv(
     if hasattr(file, "write"):
         file.write(text)  # type: ignore[union-attr]
     else:
-        with open(file, "w", encoding="utf-8", newline="\n") as fh:  # type: ignore[arg-type]
-            fh.write(text)
+        from marta.atomic import atomic_write_text
+
+        atomic_write_text(file, text)  # type: ignore[arg-type]
     return len(table)

@@ -23,6 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from marta.atomic import atomic_write_bytes
 from marta.errors import MartaInputError
 
 __all__ = [
@@ -71,9 +72,6 @@ def _new_figure(width_in: float, height_in: float) -> Figure:
 def _save(fig: Figure, out_path: str | os.PathLike[str]) -> Path:
     """Save ``fig`` as PNG at exactly its nominal pixel size and return the path."""
     path = Path(out_path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # Write beside the target and rename, so a reader never sees half a PNG.
-    partial = path.with_name(f".{path.name}.partial")
     # A fixed dpi and no bbox_inches="tight" keep the PNG at figsize * dpi pixels, which the
     # HTML report relies on for a stable layout.
     buf = io.BytesIO()
@@ -83,12 +81,13 @@ def _save(fig: Figure, out_path: str | os.PathLike[str]) -> Path:
     from PIL import Image
 
     buf.seek(0)
+    png = io.BytesIO()
     with Image.open(buf) as im:
         im.convert("RGB").quantize(colors=256, dither=Image.Dither.NONE).save(
-            partial, format="png", optimize=True
+            png, format="png", optimize=True
         )
-    os.replace(partial, path)
-    return path
+    # Through the one writer: a reader never sees half a PNG, a link at the name is replaced.
+    return atomic_write_bytes(path, png.getvalue())
 
 
 def _style(ax, *, xlabel: str, ylabel: str, title: str | None = None) -> None:
