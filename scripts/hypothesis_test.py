@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from marta.config import resolve
 from marta.control.tfs import LOWER, UPPER, load_genome
-from marta.evaluation import EvalSpec, make_evaluator
-from marta.experiments import get_experiment
+from marta.evaluation import make_evaluator
 
 ARMS = ("EXP-01", "EXP-02", "EXP-03", "EXP-04", "EXP-05")
 
@@ -46,7 +46,7 @@ def survival(
     arm: str, genomes: np.ndarray, seconds: float, seed: int, workers: int, label: str
 ) -> dict:
     """Fraction of `genomes` that stay up `seconds` in one seeded trial of `arm`."""
-    spec = EvalSpec.make(get_experiment(arm), "FF5", trials=1, seconds=seconds, run_seed=seed)
+    spec = resolve(arm, fitness="FF5", trials=1, seconds=seconds, seed=seed).spec()
     bar = tqdm(total=len(genomes), desc=f"{label} {arm}", file=sys.stderr, mininterval=1)
     with make_evaluator(spec, "process", workers, progress=bar.update) as ev:
         res = ev.evaluate(list(range(len(genomes))), genomes)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
+from marta import robot
 from marta.cli import main
 from marta.control.tfs import genome_from_dict, thesis_angles
 
@@ -16,9 +17,11 @@ def test_info_json_facts(capsys):
     info = json.loads(capsys.readouterr().out)
     assert info["dof"] == 25 and len(info["joints"]) == 25
     assert info["joints"][:3] == ["waist_yaw", "waist_roll", "waist_pitch"]
-    assert abs(info["mass_kg"] - 8.0) <= 0.1
-    assert abs(info["height_m"] - 0.956) <= 0.01
-    assert info["foot"]["length_m"] <= 0.16 and info["foot"]["width_m"] <= 0.09
+    # the model against the thesis's Table 5 facts in marta.robot
+    assert abs(info["mass_kg"] - robot.MASS_KG) <= 0.1
+    assert abs(info["height_m"] - robot.HEIGHT_M) <= 0.01
+    assert info["foot"]["length_m"] <= robot.FOOT_MAX_LENGTH_M
+    assert info["foot"]["width_m"] <= robot.FOOT_MAX_WIDTH_M
     mx = info["actuators"]["left_knee_pitch"]
     assert mx["servo"] == "MX-64T" and mx["max_torque_nm"] == 7.3
     assert mx["max_speed_rad_s"] == pytest.approx(8.17, abs=0.01)
@@ -249,3 +252,31 @@ def test_every_flag_has_help():
         for action in sp._actions:
             if action.dest != "help":
                 assert action.help, f"marta {name} {action.option_strings} has no help"
+
+
+def test_walk_records_its_conditions(tmp_path, capsys):
+    scene = tmp_path / "up.xml"
+    assert main(["scene", "slope", "--deg", "2", "--dir", "up", "--out", str(scene)]) == 0
+    capsys.readouterr()
+    argv = ["walk", "--trials", "2", "--seconds", "1", "--scene", str(scene), "--latency-ms",
+            "20", "--push-n", "5", "--push-dir", "-y", "--push-at", "0.5", "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    for c in [out["conditions"], *(t["conditions"] for t in out["trials"])]:
+        assert c["scene"] == str(scene) and len(c["scene_sha256"]) == 16
+        assert c["latency_ms"] == 20.0
+        assert c["push"] == {"force_n": 5.0, "dir": "-y", "at_s": 0.5, "duration_s": 0.1}
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["walk", "--latency-ms", "3"],
+        ["walk", "--scene", "/nonexistent.xml"],
+        ["scene", "slope", "--deg", "40", "--out", "/tmp/x.xml"],
+        ["scene", "bumps", "--out", "/nonexistent/dir/x.xml"],
+    ],
+)
+def test_bad_conditions_exit_2(argv, capsys):
+    assert main(argv) == 2
+    assert capsys.readouterr().err.startswith("error:")

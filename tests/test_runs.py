@@ -300,8 +300,8 @@ def test_second_writer_is_refused_while_the_first_trains(tmp_path):
     g.write_text(json.dumps(STANDING))
     # genomes that stand for the whole trial, so the first training lasts long enough
     args = ["train", "--experiment", "EXP-05", "--optimizer", "cma", "--init-genome", str(g),
-            "--sigma0", "0.0001", "--population", "4", "--generations", "12", "--trials", "1",
-            "--seconds", "3", "--backend", "serial", "--quiet", "--out", str(out)]  # fmt: skip
+            "--sigma0", "0.0001", "--population", "4", "--generations", "30", "--trials", "1",
+            "--seconds", "4", "--backend", "serial", "--quiet", "--out", str(out)]  # fmt: skip
     first = subprocess.Popen([sys.executable, "-m", "marta.cli", *args],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
     deadline = time.monotonic() + 60
@@ -319,8 +319,8 @@ def test_second_writer_is_refused_while_the_first_trains(tmp_path):
     status = json.loads((out / "status.json").read_text())
     assert status["state"] == "complete" and status["pid"] == first.pid
     cfg = json.loads((out / "config.json").read_text())
-    assert cfg["seed"] == 100 and cfg["generations"] == 12
-    assert len((out / "history.csv").read_text().splitlines()) == 13
+    assert cfg["seed"] == 100 and cfg["generations"] == 30
+    assert len((out / "history.csv").read_text().splitlines()) == 31
 
 
 @pytest.mark.slow

@@ -229,6 +229,8 @@ def walk(
     experiment: str | Experiment | None = None,
     gains: str | os.PathLike[str] | Mapping[str, Any] | None = None,
     push: Push | None = None,
+    scene: str | os.PathLike[str] | None = None,
+    latency_ms: float = 0.0,
     replay: bool = False,
     video: str | os.PathLike[str] | None = None,
     log: bool = False,
@@ -244,6 +246,11 @@ def walk(
         experiment: Replace the gait's experiment (an explicit override, reported).
         gains: Replace waist gains (a gains file or a mapping; reported).
         push: A chest push in every trial.
+        scene: An MJCF scene that includes the robot's marta.xml and brings its own floor,
+            terrain and options (`marta.scenes` writes slopes, bumps, contact variants);
+            default the shipped flat floor.
+        latency_ms: Actuator latency: targets reach the servos this much later [ms], a whole
+            multiple of the 2 ms physics step, in [0, 500].
         replay: Re-run the trials the gait was scored on in its run (its seeds, count and
             length from the file); `seed`, `trials` and `seconds` are then ignored.
         video: Write an MP4 of the first trial here (needs offscreen OpenGL), and its log
@@ -255,7 +262,7 @@ def walk(
         MartaInputError: bad arguments, a bad gait file, or no OpenGL for `video`.
     """
     from marta.rollout import aggregate_trials, run_trial, trial_seed, trial_stratum
-    from marta.sim import Simulator
+    from marta.sim import SCENE_XML, Simulator
 
     g = _as_gait(gait)
     exp, overrides = _override(g, experiment, gains)
@@ -271,8 +278,13 @@ def walk(
         raise MartaInputError(f"seconds = {seconds} is outside [0.01, 3600]")
     if push is not None and push.at_s >= seconds:
         raise MartaInputError(f"push start = {push.at_s} s must be < the trial's {seconds} s")
+    if isinstance(latency_ms, bool) or not isinstance(latency_ms, int | float):
+        raise MartaInputError(f"latency = {latency_ms!r} ms must be a number")
+    if not 0.0 <= latency_ms <= 500.0:
+        raise MartaInputError(f"latency = {latency_ms} ms is outside [0, 500]")
+    conditions = _conditions(scene, latency_ms, push)
     video_path, log_path = _video_paths(video)
-    sim = Simulator(exp.sim_config())
+    sim = Simulator(exp.sim_config(latency_ms / 1000.0), scene or SCENE_XML)
     results = []
     first_log = None
     want_log = log or video_path is not None
@@ -295,7 +307,7 @@ def walk(
             f"up {r.time_s:.1f} s{' (fell)' if r.fell else ''}"
         )
     keys = ("seed", "dx_m", "dy_m", "time_s", "fell", "fitness", "perturbation", "status")
-    rows = [{k: r.to_dict()[k] for k in keys} for r in results]
+    rows = [{**{k: r.to_dict()[k] for k in keys}, "conditions": conditions} for r in results]
     out = WalkResult(
         experiment=exp.name,
         genome=genome_to_dict(g.genome),
@@ -303,16 +315,35 @@ def walk(
         trials=rows,
         mean=aggregate_trials(rows),
         overrides=overrides,
-        conditions={"push": push.to_dict()} if push else {},
+        conditions=conditions,
         log=first_log if log else None,
     )
     if video_path is not None and log_path is not None and first_log is not None:
         from marta.reporting.video import render_trial_video
         from marta.rollout import save_log
 
-        render_trial_video(first_log, video_path, label=exp.name)
+        render_trial_video(
+            first_log, video_path, label=exp.name, model=None if scene is None else Path(scene)
+        )
         save_log(first_log, log_path)
         out.video = str(video_path)
+    return out
+
+
+def _conditions(
+    scene: str | os.PathLike[str] | None, latency_ms: float, push: Push | None
+) -> dict[str, Any]:
+    """What a trial ran under, as recorded in each trial of `walk`'s JSON."""
+    import hashlib
+
+    out: dict[str, Any] = {"scene": "flat (shipped)", "latency_ms": float(latency_ms)}
+    if scene is not None:
+        p = Path(scene)
+        if not p.is_file():
+            raise MartaInputError(f"--scene {p}: no such file")
+        out["scene"] = str(p)
+        out["scene_sha256"] = hashlib.sha256(p.read_bytes()).hexdigest()[:16]
+    out["push"] = None if push is None else push.to_dict()
     return out
 
 

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from marta._mujoco import mujoco
+from marta.config import resolve
 from marta.control.tfs import LOWER, UPPER, genome_from_dict
 from marta.errors import MartaInputError
 from marta.evaluation import BACKENDS, EvalSpec, Evaluator, ProcessEvaluator, make_evaluator
@@ -545,8 +546,7 @@ def scaling(backends: list[str], max_workers: int, quick: bool) -> dict:
     """
     backends = check_backends(backends)
     sz = _SIZES[quick]
-    exp = get_experiment(BENCH_EXPERIMENT)
-    spec = EvalSpec.make(exp, exp.fitness, 1, sz["eval_seconds"], 1)
+    spec = resolve(BENCH_EXPERIMENT, trials=1, seconds=sz["eval_seconds"], seed=1).spec()
     counts = worker_counts(max_workers)
     out: dict[str, dict] = {}
     for b in backends:
@@ -698,6 +698,18 @@ class BenchResult:
         return {
             b: r["scaling_efficiency"] for b, r in self.scaling.items() if "scaling_efficiency" in r
         }
+
+    def summary(self) -> str:
+        """A few lines for a terminal (``--json`` has everything)."""
+        lines = [f"closed loop / raw mj_step (standing, CPU time): {self.closed_loop_ratio:.3f}"]
+        for b, eff in self.scaling_efficiency.items():
+            per = ", ".join(f"{n} workers {e:.2f}" for n, e in eff.items())
+            lines.append(f"{b} scaling efficiency: {per}")
+        for b, r in self.scaling.items():
+            if "skipped" in r:
+                lines.append(f"{b}: skipped ({r['skipped']})")
+        lines.append(f"({self.wall_s:.0f} s; marta bench --json for every figure)")
+        return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
         """The ``marta bench --json`` object (keys in this order, JSON-ready)."""

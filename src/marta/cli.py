@@ -150,6 +150,8 @@ def cmd_walk(args: argparse.Namespace) -> int:
         experiment=args.experiment,
         gains=args.gains,
         push=_push(args),
+        scene=args.scene,
+        latency_ms=args.latency_ms,
         replay=args.replay,
         video=args.video,
         say=None if args.quiet else _say,
@@ -164,6 +166,47 @@ def cmd_walk(args: argparse.Namespace) -> int:
 
 def _say(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
+
+
+def cmd_scene(args: argparse.Namespace) -> int:
+    """Write a scene file for `walk --scene`."""
+    from marta import scenes
+
+    _check_writable_file(args.out, "--out")
+    if args.kind == "slope":
+        text = scenes.slope(args.deg, args.dir)
+    elif args.kind == "bumps":
+        text = scenes.bumps(args.height_mm, args.seed, args.coverage)
+    elif args.kind == "contact":
+        text = scenes.contact(args.cone, args.impratio, args.solref_scale)
+    else:
+        text = scenes.flat()
+    path = scenes.write_scene(text, args.out)
+    title = text.split("<!--", 1)[1].split("(written", 1)[0].strip()
+    _out(args, {"scene": str(path), "title": title}, f"{title} -> {path}")
+    return 0
+
+
+def cmd_robustness(args: argparse.Namespace) -> int:
+    """Walk a gait through the standard robustness suite (survival against magnitude)."""
+    from marta.robustness import run_suite
+
+    res = run_suite(
+        _gait(args.gait),
+        out_dir=args.out,
+        trials=args.trials,
+        seconds=args.seconds,
+        seed=args.seed,
+        quick=args.quick,
+        factors=args.factors,
+        workers=args.workers,
+        progress=not args.json,
+    )
+    text = (
+        res.summary() + f"\n{res.wall_s:.0f} s -> {res.files['html']} (data: {res.files['json']})"
+    )
+    _out(args, res, text)
+    return 0
 
 
 def cmd_experiments(args: argparse.Namespace) -> int:
@@ -304,8 +347,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from marta.bench import run_bench
 
     res = run_bench(quick=args.quick, max_workers=args.workers, backends=args.backends)
-    d = res.to_dict()
-    _out(args, d, None if args.json else json.dumps(d, indent=2))
+    _out(args, res.to_dict(), res.summary())
     return 0
 
 
@@ -426,11 +468,101 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="re-run the trials a run's best.json was scored on (its seeds)",
     )
+    s.add_argument("--scene", help="an MJCF scene including the robot (see marta scene)")
+    s.add_argument(
+        "--latency-ms",
+        type=_number(float, "--latency-ms", 0.0, 500.0),
+        default=0.0,
+        help="actuator latency [ms], a multiple of the 2 ms physics step",
+    )
     s.add_argument("--video", help="write an MP4 of the first trial (and its log as .npz)")
     s.add_argument("--quiet", action="store_true", help="no per-trial lines on stderr")
     push_flags(s)
     json_flag(s)  # fmt: skip
     s.set_defaults(fn=cmd_walk)
+
+    s = cmd("scene", "write a scene file: a slope, random bumps or another contact model")
+    s.add_argument("kind", choices=("flat", "slope", "bumps", "contact"), help="what to write")
+    s.add_argument(
+        "--deg",
+        type=_number(float, "--deg", 0.0, 30.0),
+        default=3.0,
+        help="slope inclination [deg]",
+    )
+    s.add_argument(
+        "--dir",
+        choices=("up", "down", "left", "right"),
+        default="up",
+        help="where the slope rises, seen by the robot walking along +x",
+    )
+    s.add_argument(
+        "--height-mm",
+        type=_number(float, "--height-mm", 0.1, 50.0),
+        default=5.0,
+        help="bump height [mm]",
+    )
+    s.add_argument(
+        "--coverage",
+        type=_number(float, "--coverage", 0.01, 0.8),
+        default=0.2,
+        help="fraction of the path the bumps cover",
+    )
+    s.add_argument("--seed", type=_seed, default=0, help="seed of the bump layout")
+    s.add_argument(
+        "--cone",
+        choices=("pyramidal", "elliptic"),
+        default="elliptic",
+        help="friction cone (contact)",
+    )
+    s.add_argument(
+        "--impratio",
+        type=_number(float, "--impratio", 1.0, 100.0),
+        default=10.0,
+        help="frictional/normal impedance ratio (contact)",
+    )
+    s.add_argument(
+        "--solref-scale",
+        type=_number(float, "--solref-scale", 0.25, 10.0),
+        default=1.0,
+        help="contact time constant x this (contact; 2 = softer)",
+    )
+    s.add_argument("--out", required=True, help="the scene file to write (.xml)")
+    json_flag(s)  # fmt: skip
+    s.set_defaults(fn=cmd_scene)
+
+    from marta import robustness
+
+    s = cmd("robustness", "the robustness suite: survival against magnitude, per factor")
+    s.add_argument("gait", nargs="?", default=None,
+                   help="gait file or run directory (default: the shipped gait)")  # fmt: skip
+    s.add_argument("--out", default="robustness", help="output folder (JSON, PNGs, HTML, scenes)")
+    s.add_argument(
+        "--trials",
+        type=_number(int, "--trials", 1, 1000),
+        default=None,
+        help=f"trials per cell (default {robustness.DEFAULT_TRIALS}; "
+        f"--quick: {robustness.QUICK_TRIALS})",
+    )
+    s.add_argument(
+        "--seconds",
+        type=seconds,
+        default=None,
+        help=f"trial length [s] (default {robustness.DEFAULT_SECONDS:g}; "
+        f"--quick: {robustness.QUICK_SECONDS:g})",
+    )
+    s.add_argument("--seed", type=_seed, default=robustness.DEFAULT_SEED,
+                   help="seed of every cell's trials")  # fmt: skip
+    s.add_argument("--quick", action="store_true", help="a tiny subset (what CI runs)")
+    s.add_argument("--factors", default=",".join(robustness.FACTORS),
+                   help="comma-separated factors to run")  # fmt: skip
+    s.add_argument(
+        "--workers",
+        type=_number(int, "--workers", 1, 4096),
+        default=None,
+        help="worker processes (default: one per CPU; never changes the result)",
+    )
+    json_flag(s)
+    s.set_defaults(fn=cmd_robustness)
 
     s = cmd("experiments", "list the experiment registry")
     json_flag(s)
@@ -580,7 +712,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script."""
     args: argparse.Namespace | None = None
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser().parse_args(
+            _join_signed_directions(sys.argv[1:] if argv is None else argv)
+        )
         return int(args.fn(args))
     except MartaInputError as e:
         print(f"error: {str(e).splitlines()[0] if str(e) else 'bad input'}", file=sys.stderr)
@@ -597,6 +731,19 @@ def main(argv: list[str] | None = None) -> int:
         return _internal(e)
     except Exception as e:
         return _internal(e)
+
+
+def _join_signed_directions(argv: list[str]) -> list[str]:
+    """``--push-dir -x`` -> ``--push-dir=-x`` (argparse would read -x as an option)."""
+    out: list[str] = []
+    it = iter(argv)
+    for a in it:
+        if a == "--push-dir":
+            nxt = next(it, None)
+            out.append(a if nxt is None else f"{a}={nxt}")
+        else:
+            out.append(a)
+    return out
 
 
 def _resume_hint(args: argparse.Namespace | None) -> str:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from marta.control.ankle import AnkleConfig
+from marta.control.balance import BalanceConfig
 from marta.control.decoupled import ControllerConfig
 from marta.control.waist import WaistConfig
 from marta.errors import MartaInputError
@@ -64,9 +65,9 @@ class Experiment:
     perturbation: PerturbationConfig = field(default_factory=lambda: THESIS_PERTURBATION)
     thesis: str = ""
 
-    def sim_config(self) -> SimConfig:
-        """Simulator settings of this experiment."""
-        return SimConfig(perturbation=self.perturbation)
+    def sim_config(self, latency_s: float = 0.0) -> SimConfig:
+        """Simulator settings of this experiment (with an actuator latency [s])."""
+        return SimConfig(perturbation=self.perturbation, latency_s=latency_s)
 
     def with_gains(self, gains: dict[str, tuple[float, float, float]]) -> Experiment:
         """A copy with some waist gains replaced (modes unchanged)."""
@@ -99,6 +100,7 @@ def experiment_from_dict(d: Mapping[str, Any]) -> Experiment:
         ankle=AnkleConfig(**c["ankle"]),
         ramp_cycles=int(c["ramp_cycles"]),
         posture_blend_s=float(c["posture_blend_s"]),
+        balance=BalanceConfig(**c.get("balance", {})),
     )
     return Experiment(
         name=d["name"],

@@ -1,13 +1,13 @@
-"""Fitness functions FF1–FF4 of the thesis (§6.4.2, eq. 110–113).
+"""Fitness functions: FF1–FF4 of the thesis (§6.4.2, eq. 110–113) and our FF5.
 
 Each is a pure function of an `EpisodeSummary`: the displacement of the reference point
 (the midpoint of the two ankle joints in the ground plane, §6.4.3) and the time the robot
 stayed up. dx, dy are in metres; the thesis multiplies them by 100, i.e. scores centimetres,
 and adds seconds with a small weight.
 
-`FITNESS` maps names to functions. Further fitness functions (e.g. an opt-in FF5) can be
-added to it; `evaluate_all` still reports only `THESIS_FITNESS` (FF1–FF4) unless asked for
-other names, so the ``marta walk --json`` keys stay as docs/DESIGN.md fixes them.
+`FITNESS` maps names to functions. Every trial (`rollout.TrialResult.fitness`, the
+``fitness`` object of ``marta walk --json``) reports all of them, the thesis's four first;
+`evaluate_all` defaults to `THESIS_FITNESS` (FF1–FF4).
 """
 
 from __future__ import annotations

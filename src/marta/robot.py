@@ -64,7 +64,6 @@ FOOT_FORCE_RANGE_N: float = 445.0
 #: Whole-robot facts (thesis Table 5).
 MASS_KG: float = 8.0
 HEIGHT_M: float = 0.956
-ARM_SPAN_MAX_M: float = 1.038
 FOOT_MAX_LENGTH_M: float = 0.16
 FOOT_MAX_WIDTH_M: float = 0.09
 

@@ -7,6 +7,7 @@ the worker, so every backend and worker count reproduces the same trials bit for
 from __future__ import annotations
 
 import io
+import math
 import os
 import zipfile
 from collections.abc import Callable
@@ -111,9 +112,75 @@ def make_controller(
     config: ControllerConfig, genome: np.ndarray | None, sim: Simulator
 ) -> DecoupledController:
     """Build the decoupled controller for a simulator's model."""
+    sway = None
+    if genome is not None and config.balance.active:
+        sway = nominal_sway(config, genome)
     return DecoupledController(
-        config, genome, sim.home_targets, sim.config.ctrl_dt, sim.ctrl_low, sim.ctrl_high
+        config, genome, sim.home_targets, sim.config.ctrl_dt, sim.ctrl_low, sim.ctrl_high, sway
     )
+
+
+_SWAY_CACHE: dict[tuple, np.ndarray] = {}
+_FLAT_SIM: list[Simulator] = []
+#: Cycles of the nominal run after the ramp whose pelvis sway is averaged.
+SWAY_CYCLES = 3
+
+
+def nominal_sway(config: ControllerConfig, genome: np.ndarray) -> np.ndarray:
+    """The gait's own pelvis sway per phase, for the balance feedback to leave alone.
+
+    Runs the gait without balance feedback on the shipped flat floor, without perturbations,
+    through its ramp and `SWAY_CYCLES` more cycles, and averages the pelvis IMU pitch, roll
+    and their rates per phase bin over those last cycles. Deterministic (no randomness), so
+    it is a pure function of (controller, genome) and cached per process.
+
+    Returns:
+        Shape (`balance.SWAY_BINS`, 4): pitch, roll [rad], pitch rate, roll rate [rad/s]. All
+        zeros if the nominal gait falls before the end.
+    """
+    from dataclasses import replace
+
+    from marta.control.balance import SWAY_BINS, BalanceConfig
+
+    g = np.asarray(genome, dtype=np.float64)
+    key = (repr(config.waist), repr(config.ankle), config.ramp_cycles, config.posture_blend_s,
+           g.tobytes())  # fmt: skip
+    hit = _SWAY_CACHE.get(key)
+    if hit is not None:
+        return hit
+    if not _FLAT_SIM:
+        _FLAT_SIM.append(Simulator())
+    sim = _FLAT_SIM[0]
+    plain = replace(config, balance=BalanceConfig())
+    ctrl = make_controller(plain, g, sim)
+    state = sim.reset(0)
+    ctrl.reset(state)
+    T = float(g[0])
+    n = round((config.ramp_cycles + SWAY_CYCLES) * T / sim.config.ctrl_dt)
+    start = config.ramp_cycles * T
+    sums = np.zeros((SWAY_BINS, 4))
+    counts = np.zeros(SWAY_BINS)
+    pelvis = robot.IMU_INDEX["pelvis"]
+    for _ in range(n):
+        state = sim.step(ctrl.act(state))
+        if sim.fallen:
+            break
+        t = float(state.t)
+        if t >= start:
+            u = t / T + 1e-9
+            k = int((u - math.floor(u)) * SWAY_BINS) % SWAY_BINS
+            r, w = state.imu_rpy[pelvis], state.imu_gyro[pelvis]
+            sums[k] += (r[1], r[0], w[1], w[0])
+            counts[k] += 1
+    if sim.fallen or counts.min() == 0:
+        out = np.zeros((SWAY_BINS, 4))
+    else:
+        out = sums / counts[:, None]
+    out.flags.writeable = False
+    if len(_SWAY_CACHE) > 64:
+        _SWAY_CACHE.clear()
+    _SWAY_CACHE[key] = out
+    return out
 
 
 def run_trial(

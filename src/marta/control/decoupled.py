@@ -32,6 +32,7 @@ import numpy as np
 
 from marta import robot
 from marta.control.ankle import AnkleConfig, AnkleController
+from marta.control.balance import BalanceConfig, BalanceController
 from marta.control.tfs import ANGLE_INDEX, TFSGenerator
 from marta.control.waist import WaistConfig, WaistController
 from marta.types import RobotState, StateReads
@@ -73,21 +74,26 @@ class ControllerConfig:
         ankle: Ankle strategy.
         ramp_cycles: Damping-factor ramp length (thesis §6.4.4) [cycles].
         posture_blend_s: Smooth blend from `home` to the gait's posture at the start [s].
+        balance: Walking-balance feedback (`control.balance`); off by default.
     """
 
     waist: WaistConfig
     ankle: AnkleConfig = field(default_factory=AnkleConfig)
     ramp_cycles: int = 4
     posture_blend_s: float = 0.5
+    balance: BalanceConfig = field(default_factory=BalanceConfig)
 
     def to_dict(self) -> dict:
-        """JSON-able form."""
-        return {
+        """JSON-able form (``balance`` only when on, so older configs keep their hash)."""
+        d = {
             "waist": self.waist.to_dict(),
             "ankle": self.ankle.to_dict(),
             "ramp_cycles": self.ramp_cycles,
             "posture_blend_s": self.posture_blend_s,
         }
+        if self.balance.active:
+            d["balance"] = self.balance.to_dict()
+        return d
 
 
 class DecoupledController:
@@ -100,6 +106,8 @@ class DecoupledController:
         ctrl_dt: Control period [s].
         ctrl_low: Lower target limits [rad].
         ctrl_high: Upper target limits [rad].
+        sway: The nominal gait's pelvis sway per phase (`control.balance`), needed when the
+            balance feedback is on.
     """
 
     def __init__(
@@ -110,6 +118,7 @@ class DecoupledController:
         ctrl_dt: float,
         ctrl_low: np.ndarray,
         ctrl_high: np.ndarray,
+        sway: np.ndarray | None = None,
     ):
         self.config = config
         self.home = np.array(home, dtype=np.float64)
@@ -124,6 +133,11 @@ class DecoupledController:
         # Fixed at construction; looked up once instead of every control step.
         self._ankle_act = self.ankle.act if config.ankle.strategy != "ANK-01" else None
         self._waist_act = self.waist.act if self.waist.active else None
+        self.balance: BalanceController | None = None
+        if config.balance.active and self.tfs is not None:
+            if sway is None:
+                raise ValueError("the balance feedback needs the gait's nominal sway")
+            self.balance = BalanceController(config.balance, self.tfs.period, sway, ctrl_dt)
 
     @property
     def reads(self) -> StateReads:
@@ -138,11 +152,15 @@ class DecoupledController:
             rows = robot.IMU_INDEX["chest"] + 1
         if self._ankle_act is not None:
             rows = len(robot.IMUS)  # pelvis and both feet (rows 1..3)
-        return StateReads(imu_rows=rows, joints=False, foot_force=False)
+        if self.balance is not None:
+            rows = max(rows, robot.IMU_INDEX["pelvis"] + 1)
+        return StateReads(imu_rows=rows, joints=False, foot_force=self.balance is not None)
 
     def reset(self, state: RobotState) -> None:
         """Start a trial (time origin = the state's time)."""
         self.waist.reset(state)
+        if self.balance is not None:
+            self.balance.reset()
         self._targets[:] = self.home
 
     def act(self, state: RobotState) -> np.ndarray:
@@ -167,6 +185,8 @@ class DecoupledController:
             out[_DST] = g
             if self._ankle_act is not None:  # ANK-01 adds no feedback
                 self._ankle_act(state, out)
+            if self.balance is not None:
+                self.balance.act(state, out, t, float(a[0]))
         if self._waist_act is not None:
             self._waist_act(state, out)
         return out

@@ -283,10 +283,12 @@ def _genome_section(best: Mapping[str, Any]) -> str:
         '<th class="num">upper</th><th>position in [lower, upper]</th></tr>'
     )
     fitness = _fmt(_finite(best.get("fitness")), 4)
+    exp = best.get("experiment", "?")
+    name = exp.get("name", "?") if isinstance(exp, dict) else exp  # a gait file, or format 1
     return (
         '<section id="genome"><h2>Best genome</h2>'
         f"<p>Fitness <b>{_e(fitness)}</b> (mean over trials) in experiment "
-        f"<b>{_e(best.get('experiment', '?'))}</b>.</p>"
+        f"<b>{_e(name)}</b> (its full configuration is in the Configuration section).</p>"
         f"<table><thead>{head}</thead><tbody>{''.join(rows)}</tbody></table></section>"
     )
 

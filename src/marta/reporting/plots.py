@@ -23,7 +23,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from marta import robot
 from marta.atomic import atomic_write_bytes
+from marta.control.decoupled import TFS_JOINTS
 from marta.errors import MartaInputError
 
 __all__ = [
@@ -38,22 +40,11 @@ __all__ = [
 
 #: Joints the decoupled controller actually drives (the rest hold their home pose); these are
 #: the ones worth a tracking panel.
-DRIVEN_JOINTS: tuple[str, ...] = (
-    "waist_yaw",
-    "waist_roll",
-    "waist_pitch",
-    "left_hip_pitch",
-    "right_hip_pitch",
-    "left_hip_roll",
-    "right_hip_roll",
-    "left_knee_pitch",
-    "right_knee_pitch",
-    "left_ankle_pitch",
-    "right_ankle_pitch",
-    "left_ankle_roll",
-    "right_ankle_roll",
-    "left_shoulder_pitch",
-    "right_shoulder_pitch",
+DRIVEN_JOINTS: tuple[str, ...] = robot.WAIST_JOINTS + tuple(
+    j
+    for left in robot.LEG_JOINTS["left"] + robot.ARM_JOINTS["left"]
+    if left in TFS_JOINTS
+    for j in (left, "right_" + left.removeprefix("left_"))
 )
 
 _WAIST_LABELS = ("yaw", "roll", "pitch")
@@ -204,6 +195,9 @@ def plot_fitness_history(
         ms=3,
         label="best",
     )
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # generations are whole numbers
     _style(ax, xlabel="generation", ylabel="fitness", title=title)
     if gen.size == 1:
         # A single point would otherwise collapse the x axis to zero width.

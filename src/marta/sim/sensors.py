@@ -30,21 +30,12 @@ def read_only(a: np.ndarray) -> np.ndarray:
 class ImuEuler:
     """ZYX Euler angles of the IMU quaternions, written in place into a fixed buffer.
 
-    The products and sums are done on Python floats (``quat.tolist()`` once): a few hundred
-    nanoseconds instead of ~20 numpy calls on 4-element arrays, each costing ~0.5 µs of
-    dispatch. The transcendental functions stay numpy ufuncs, one call each for all IMUs:
-    numpy's SIMD ``arctan2``/``arcsin`` do not round like libm's ``math.atan2``/``math.asin``
-    in the last bit, and results must stay bit-identical to the vectorised original.
-    Every product and sum is evaluated in the original order (IEEE arithmetic is exactly
-    rounded, so the same operations give the same bits).
-
-    ``arctan2`` writes the whole contiguous (n, 3) output (a strided output costs it twice as
-    much): its pitch column gets atan2(0, 1) = 0, which ``arcsin`` then overwrites.
-
-    Measured cost of keeping them (the closed loop timed alternately with each version, on
-    this project's AVX-512 machine): ``math.atan2``/``math.asin`` ran 0-6 % faster in
-    repeated runs, within the machine's noise, and change the last bit of ~10 % of the
-    angles on AVX-512 CPUs (numpy's SVML kernels), i.e. the results; not worth it.
+    Products and sums are done on Python floats (cheaper than numpy calls on 4-element
+    arrays), in the original order, so they give the same bits. The transcendental functions
+    stay numpy ufuncs: their SIMD kernels round differently from libm's in the last bit, and
+    results must stay bit-identical to every committed run (docs/RESULTS.md, hot path).
+    ``arctan2`` writes the whole contiguous (n, 3) output; its pitch column gets
+    atan2(0, 1) = 0, which ``arcsin`` then overwrites.
 
     Args:
         quat: Unit quaternions (w, x, y, z), shape (n, 4) (a view that is refreshed in place).

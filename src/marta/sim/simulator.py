@@ -11,6 +11,7 @@ sensor model from `marta.sim.sensors`.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ from marta.sim.sensors import (
     nothing,
     read_only,
 )
+from marta.sim.terrain import Terrain
 from marta.types import RobotState, StateReads
 
 MODEL_DIR = Path(__file__).resolve().parent.parent / "models" / "marta"
@@ -62,12 +64,15 @@ class SimConfig:
         ctrl_dt: Control period [s]; a whole multiple of `sim_dt`.
         perturbation: Ranges of the per-trial perturbations drawn at `reset`.
         quantize_encoders: Round joint angles to the servo's 4096 steps/rev.
+        latency_s: Actuator latency: commanded targets reach the servos this much later [s],
+            a whole multiple of `sim_dt` (a servo bus's write, read and filtering).
     """
 
     sim_dt: float = robot.SIM_DT_S
     ctrl_dt: float = robot.CTRL_DT_S
     perturbation: PerturbationConfig = field(default_factory=PerturbationConfig)
     quantize_encoders: bool = True
+    latency_s: float = 0.0
 
     def __post_init__(self) -> None:
         check_range("sim_dt", self.sim_dt, 1e-4, 0.01)
@@ -77,6 +82,18 @@ class SimConfig:
             raise MartaInputError(
                 f"ctrl_dt = {self.ctrl_dt} s must be a whole multiple of sim_dt = {self.sim_dt} s"
             )
+        check_range("latency_s", self.latency_s, 0.0, 0.5)
+        steps = self.latency_s / self.sim_dt
+        if abs(steps - round(steps)) > 1e-6:
+            raise MartaInputError(
+                f"latency = {self.latency_s * 1000:g} ms must be a whole multiple of the "
+                f"{self.sim_dt * 1000:g} ms physics step"
+            )
+
+    @property
+    def latency_substeps(self) -> int:
+        """Actuator latency in physics steps."""
+        return round(self.latency_s / self.sim_dt)
 
     @property
     def substeps(self) -> int:
@@ -84,7 +101,9 @@ class SimConfig:
         return round(self.ctrl_dt / self.sim_dt)
 
 
-def load_model(path: Path | str = SCENE_XML, sim_dt: float = robot.SIM_DT_S) -> mujoco.MjModel:
+def load_model(
+    path: str | os.PathLike[str] = SCENE_XML, sim_dt: float = robot.SIM_DT_S
+) -> mujoco.MjModel:
     """Load the scene and set its physics step.
 
     Args:
@@ -94,7 +113,11 @@ def load_model(path: Path | str = SCENE_XML, sim_dt: float = robot.SIM_DT_S) -> 
     Returns:
         The compiled model.
     """
-    model = mujoco.MjModel.from_xml_path(str(path))
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as e:  # MuJoCo's parse and compile errors
+        msg = " ".join(str(e).split())
+        raise MartaInputError(f"scene {path}: {msg[:300]}") from None
     model.opt.timestep = sim_dt
     return model
 
@@ -108,7 +131,9 @@ class Simulator:
         >>> state = sim.step(sim.home_targets)
     """
 
-    def __init__(self, config: SimConfig | None = None, model_path: Path | str = SCENE_XML):
+    def __init__(
+        self, config: SimConfig | None = None, model_path: str | os.PathLike[str] = SCENE_XML
+    ):
         self.config = config or SimConfig()
         self.model = load_model(model_path, self.config.sim_dt)
         self.data = mujoco.MjData(self.model)
@@ -117,8 +142,17 @@ class Simulator:
 
         actuators = [m.actuator(i).name for i in range(m.nu)]
         if tuple(actuators) != robot.JOINTS:
-            raise RuntimeError(f"model actuators are not in canonical order: {actuators}")
-        self._home_key = m.key("home").id
+            raise MartaInputError(
+                f"scene {model_path}: its actuators are not Marta's 25 in canonical order "
+                f"({len(actuators)} found); include the robot's marta.xml"
+            )
+        try:
+            self._home_key = m.key("home").id
+        except KeyError:
+            raise MartaInputError(
+                f"scene {model_path}: no keyframe 'home' (include the robot's marta.xml, which "
+                "defines it, and add no other joints)"
+            ) from None
         self.home_targets = np.array(m.key_ctrl[self._home_key], dtype=np.float64)
         self.home_targets.flags.writeable = False
         self._joint_qadr = np.array(
@@ -212,7 +246,21 @@ class Simulator:
         self._push_steps_left = 0
         mujoco.mj_resetDataKeyframe(m, self.data, self._home_key)
         mujoco.mj_forward(m, self.data)
-        self.standing_pelvis_height = float(self.data.xpos[self._pelvis, 2])
+        self.terrain = Terrain(m, self.data)
+        g = np.asarray(m.opt.gravity, dtype=np.float64)
+        gn = float(np.linalg.norm(g))
+        #: The world's "up": against gravity (unit vector).
+        self.up = -g / gn if gn > 0 else np.array([0.0, 0.0, 1.0])
+        # The shipped flat floor under plain gravity keeps the original, cheapest checks.
+        self._plain_world = self.terrain.is_flat and g[0] == 0.0 and g[1] == 0.0 and g[2] < 0
+        if self._plain_world:
+            self.standing_pelvis_height = float(self.data.xpos[self._pelvis, 2])
+        else:  # the same figure, measured from the soles rather than from z = 0
+            soles = self.data.geom_xpos[self._pads, 2] - m.geom_size[self._pads, 0]
+            self.standing_pelvis_height = float(self.data.xpos[self._pelvis, 2] - soles.min())
+        self._lat_q, self._lat_r = divmod(self.config.latency_substeps, self._substeps)
+        self._lat_hist = np.tile(self.home_targets, (self._lat_q + 2, 1))
+        self._lat_next = 0
         self.diverged: str | None = None
         self.fallen = False
 
@@ -255,10 +303,19 @@ class Simulator:
             d.qpos[self._joint_qadr] = np.clip(
                 q, m.jnt_range[m.actuator_trnid[:, 0], 0], m.jnt_range[m.actuator_trnid[:, 0], 1]
             )
-            # Re-seat the feet on the floor so the noise does not start the trial mid-air.
+        if pc.joint_noise_rad > 0.0 or not self._plain_world:
+            # Re-seat the feet on the ground so the trial starts neither mid-air nor inside it.
             mujoco.mj_kinematics(m, d)
             lowest = np.min(d.geom_xpos[self._pads, 2] - m.geom_size[self._pads, 0])
+            if not self._plain_world:
+                lowest = min(
+                    float(d.geom_xpos[i, 2] - m.geom_size[i, 0])
+                    - self.terrain.height(float(d.geom_xpos[i, 0]), float(d.geom_xpos[i, 1]))
+                    for i in self._pads
+                )
             d.qpos[2] -= lowest
+        self._lat_hist[:] = self.home_targets
+        self._lat_next = 0
         self.diverged = None
         self.fallen = False
         self._push_steps_left = 0
@@ -311,11 +368,24 @@ class Simulator:
             # (x·0 is NaN exactly when some x is NaN or ±inf, and never overflows.)
             self.diverged = f"non-finite accelerations at t = {d.time:.3f} s"
         self._read_sensors()
-        self.fallen = self.diverged is not None or (
-            self._xmat[self._chest, 8] < self._cos_fall
-            or self._xpos[self._pelvis, 2] < self._fall_height
-        )
+        if self._plain_world:
+            self.fallen = self.diverged is not None or (
+                self._xmat[self._chest, 8] < self._cos_fall
+                or self._xpos[self._pelvis, 2] < self._fall_height
+            )
+        else:
+            self.fallen = self.diverged is not None or self._fallen_on_terrain()
         return self.state
+
+    def _fallen_on_terrain(self) -> bool:
+        """Trunk tilt against gravity, pelvis height above the ground under it."""
+        r, up = self._xmat[self._chest], self.up
+        if r[2] * up[0] + r[5] * up[1] + r[8] * up[2] < self._cos_fall:
+            return True
+        x, y, z = self._xpos[self._pelvis]
+        if z - self.terrain.max_top >= self._fall_height:
+            return False  # above the highest ground: no ray needed
+        return bool(z - self.terrain.height(float(x), float(y)) < self._fall_height)
 
     def step_physics(self) -> None:
         """Advance the physics alone by one control period, with the targets already in ctrl.
@@ -329,6 +399,9 @@ class Simulator:
         sensordata are bit-identical to one ``mj_step(nstep=substeps)``.
         """
         m, d = self.model, self.data
+        if self._lat_q or self._lat_r:
+            self._delayed_physics()
+            return
         if self._quiet_substeps:
             opt = self._opt
             flags = opt.disableflags
@@ -338,6 +411,27 @@ class Simulator:
             finally:
                 opt.disableflags = flags
         mujoco.mj_step(m, d)
+
+    def _delayed_physics(self) -> None:
+        """One control period with the targets arriving `latency_s` late.
+
+        With a latency of q periods and r physics steps, the first r physics steps of this
+        period apply the targets commanded q + 1 periods ago and the rest those of q periods
+        ago (`home` before the trial had any).
+        """
+        m, d = self.model, self.data
+        hist, n = self._lat_hist, len(self._lat_hist)
+        k = self._lat_next
+        hist[k] = self._ctrl_in
+        self._lat_next = (k + 1) % n
+        q, r = self._lat_q, self._lat_r
+        older, newer = hist[(k - q - 1) % n], hist[(k - q) % n]
+        if r:
+            self._ctrl_in[:] = older
+            mujoco.mj_step(m, d, r)
+        self._ctrl_in[:] = newer
+        mujoco.mj_step(m, d, self._substeps - r)
+        self._ctrl_in[:] = hist[k]  # ctrl keeps showing what was commanded
 
     def _check_divergence(self) -> None:
         w = self.data.warning
@@ -502,12 +596,18 @@ class Simulator:
         return 0.5 * (self.data.site_xpos[a, :2] + self.data.site_xpos[b, :2])
 
     def trunk_tilt_deg(self) -> float:
-        """Angle between the chest's z axis and the vertical [deg]."""
-        return math.degrees(math.acos(max(-1.0, min(1.0, float(self.data.xmat[self._chest][8])))))
+        """Angle between the chest's z axis and the vertical (against gravity) [deg]."""
+        r = self.data.xmat[self._chest]
+        if self._plain_world:
+            c = float(r[8])
+        else:
+            c = float(r[2] * self.up[0] + r[5] * self.up[1] + r[8] * self.up[2])
+        return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
     def pelvis_height(self) -> float:
-        """Pelvis height above the floor [m]."""
-        return float(self.data.xpos[self._pelvis, 2])
+        """Pelvis height above the ground under it [m]."""
+        x, y, z = self.data.xpos[self._pelvis]
+        return float(z - self.terrain.height(float(x), float(y)))
 
     def foot_positions(self) -> np.ndarray:
         """World positions of the left and right ankle sites [m], shape (2, 3) (a copy)."""

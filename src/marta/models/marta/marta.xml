@@ -328,4 +328,10 @@
     <jointvel name="vel_neck_yaw" joint="neck_yaw"/>
     <jointvel name="vel_head_pitch" joint="head_pitch"/>
   </sensor>
+
+  <!-- The standing posture every trial starts from (knees bent, arms at the sides). -->
+  <keyframe>
+    <key name="home" qpos="0 0 0.46703 1 0 0 0 0 0 0 0 0 0 0.12 0.3 0 -0.12 0.3 0 0 0.12 -0.25 0.13 0 0 0 0 0.12 -0.25 0.13 0 0"
+         ctrl="0 0 0 0 0 0.12 -0.25 0.13 0 0 0 0 0.12 -0.25 0.13 0 0 0 0.12 0.3 0 -0.12 0.3 0 0"/>
+  </keyframe>
 </mujoco>

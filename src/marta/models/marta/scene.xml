@@ -1,4 +1,4 @@
-<!-- Marta on a flat floor: physics options, floor, light, and the "home" keyframe. -->
+<!-- Marta on a flat floor: physics options, floor and light (the "home" keyframe is the robot's, in marta.xml). -->
 <mujoco model="marta_scene">
   <include file="marta.xml"/>
 
@@ -28,8 +28,4 @@
           condim="3" friction="1.0 0.005 0.0001"/>
   </worldbody>
 
-  <keyframe>
-    <key name="home" qpos="0 0 0.46703 1 0 0 0 0 0 0 0 0 0 0.12 0.3 0 -0.12 0.3 0 0 0.12 -0.25 0.13 0 0 0 0 0.12 -0.25 0.13 0 0"
-         ctrl="0 0 0 0 0 0.12 -0.25 0.13 0 0 0 0 0.12 -0.25 0.13 0 0 0 0.12 0.3 0 -0.12 0.3 0 0"/>
-  </keyframe>
 </mujoco>

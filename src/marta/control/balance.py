@@ -1,0 +1,171 @@
+"""Balance while walking: feedback from the robot's own IMUs and foot pads (ours).
+
+The thesis's future work asks for ankle strategies that balance the walking robot, not only
+the standing one. The open-loop TFS legs play the same pattern whatever the floor does; this
+module adds, on top of the gait's targets:
+
+* **ankle feedback** from the pelvis IMU: pitch and roll errors (P), their rates (D) and a
+  slow integral (I, for slopes), applied to the ankles of the feet that carry the weight
+  (each foot's share of the pad load);
+* **stepping feedback**: hip pitch and roll offsets of the swing leg from the trunk's error
+  and rate (a capture-point-style foot placement).
+
+The error is measured against the gait's **own sway**: the pelvis normally swings a few
+degrees every cycle, and feedback on the raw angles would fight the gait. The sway is a
+per-phase table of the nominal gait on the flat floor (`rollout.nominal_sway`), scaled by the
+damping factor during the ramp. All gains default to 0 (no feedback).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from marta import robot
+from marta.errors import MartaInputError
+from marta.types import RobotState
+
+#: Phase bins of the sway table (per gait cycle).
+SWAY_BINS = 40
+_PELVIS = robot.IMU_INDEX["pelvis"]
+_J = robot.JOINT_INDEX
+_ANKLE_PITCH = (_J["left_ankle_pitch"], _J["right_ankle_pitch"])
+_ANKLE_ROLL = (_J["left_ankle_roll"], _J["right_ankle_roll"])
+_HIP_PITCH = (_J["left_hip_pitch"], _J["right_hip_pitch"])
+_HIP_ROLL = (_J["left_hip_roll"], _J["right_hip_roll"])
+
+
+@dataclass(frozen=True)
+class BalanceConfig:
+    """Gains of the walking-balance feedback (all 0: none).
+
+    Attributes:
+        kp_pitch: Ankle pitch per pelvis pitch error [rad/rad].
+        kd_pitch: Ankle pitch per pelvis pitch-rate error [rad/(rad/s)].
+        ki_pitch: Ankle pitch per integrated pitch error [rad/(rad·s)].
+        kp_roll: Ankle roll per pelvis roll error [rad/rad].
+        kd_roll: Ankle roll per pelvis roll-rate error [rad/(rad/s)].
+        ki_roll: Ankle roll per integrated roll error [rad/(rad·s)].
+        step_pitch: Swing hip pitch per (pitch error + 0.1 s x pitch rate) [rad/rad].
+        step_roll: Swing hip roll per (roll error + 0.1 s x roll rate) [rad/rad].
+        limit_rad: Largest correction of any one joint [rad].
+        integral_limit: Largest |integral| of an error [rad·s].
+    """
+
+    kp_pitch: float = 0.0
+    kd_pitch: float = 0.0
+    ki_pitch: float = 0.0
+    kp_roll: float = 0.0
+    kd_roll: float = 0.0
+    ki_roll: float = 0.0
+    step_pitch: float = 0.0
+    step_roll: float = 0.0
+    limit_rad: float = 0.3
+    integral_limit: float = 0.5
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            lo, hi = (0.0, 1.0) if f.name in ("limit_rad", "integral_limit") else (-20.0, 20.0)
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, int | float)
+                or not (math.isfinite(v) and lo <= v <= hi)
+            ):
+                raise MartaInputError(f"balance.{f.name} = {v!r} is outside [{lo:g}, {hi:g}]")
+
+    @property
+    def active(self) -> bool:
+        """Whether any gain is non-zero."""
+        return any(
+            getattr(self, f.name) != 0.0
+            for f in fields(self)
+            if f.name not in ("limit_rad", "integral_limit")
+        )
+
+    def to_dict(self) -> dict[str, float]:
+        """JSON form."""
+        return asdict(self)
+
+
+#: The gains a search may set, with their bounds (for tuning and genome extensions).
+GAIN_BOUNDS: dict[str, tuple[float, float]] = {
+    "kp_pitch": (-3.0, 3.0),
+    "kd_pitch": (-0.5, 0.5),
+    "ki_pitch": (-5.0, 5.0),
+    "kp_roll": (-3.0, 3.0),
+    "kd_roll": (-0.5, 0.5),
+    "ki_roll": (-5.0, 5.0),
+    "step_pitch": (-2.0, 2.0),
+    "step_roll": (-2.0, 2.0),
+}
+
+
+class BalanceController:
+    """Adds the balance feedback to the 25 targets already in `out`.
+
+    Args:
+        config: The gains.
+        period_s: The gait period T [s].
+        sway: The nominal gait's pelvis (pitch, roll, pitch rate, roll rate) per phase bin,
+            shape (`SWAY_BINS`, 4) [rad, rad/s], at full amplitude (d_f = 1).
+        ctrl_dt: Control period [s].
+    """
+
+    def __init__(self, config: BalanceConfig, period_s: float, sway: np.ndarray, ctrl_dt: float):
+        if sway.shape != (SWAY_BINS, 4):
+            raise ValueError(f"sway must have shape ({SWAY_BINS}, 4), got {sway.shape}")
+        self.config = config
+        self._inv_T = 1.0 / period_s
+        self._T = period_s
+        self._sway = [tuple(row) for row in sway.tolist()]
+        self._dt = ctrl_dt
+        self._ip = self._ir = 0.0
+
+    def reset(self) -> None:
+        """Clear the integrals."""
+        self._ip = self._ir = 0.0
+
+    def act(self, state: RobotState, out: np.ndarray, t: float, d_f: float) -> None:
+        """Correct `out` in place.
+
+        Args:
+            state: The robot's state.
+            out: The 25 targets (gait and ankle strategy already in).
+            t: Time since the gait started [s].
+            d_f: The gait's damping factor now (scales the sway reference).
+        """
+        c = self.config
+        u = t / self._T + 1e-9
+        k = int((u - math.floor(u)) * SWAY_BINS) % SWAY_BINS
+        rp, rr, rwp, rwr = self._sway[k]
+        rpy = state.imu_rpy[_PELVIS].tolist()
+        gyro = state.imu_gyro[_PELVIS].tolist()
+        ep = rpy[1] - d_f * rp
+        er = rpy[0] - d_f * rr
+        wp = gyro[1] - d_f * rwp
+        wr = gyro[0] - d_f * rwr
+        lim_i = c.integral_limit
+        self._ip = max(-lim_i, min(lim_i, self._ip + ep * self._dt))
+        self._ir = max(-lim_i, min(lim_i, self._ir + er * self._dt))
+        f = state.foot_force
+        fl, fr = float(f[0].sum()), float(f[1].sum())
+        total = fl + fr
+        share = (0.5, 0.5) if total < 1.0 else (fl / total, fr / total)
+        ank_p = c.kp_pitch * ep + c.kd_pitch * wp + c.ki_pitch * self._ip
+        ank_r = c.kp_roll * er + c.kd_roll * wr + c.ki_roll * self._ir
+        step_p = c.step_pitch * (ep + 0.1 * wp)
+        step_r = c.step_roll * (er + 0.1 * wr)
+        lim = c.limit_rad
+        for side in (0, 1):
+            w = share[side]
+            out[_ANKLE_PITCH[side]] += _clip(w * ank_p, lim)
+            out[_ANKLE_ROLL[side]] += _clip(w * ank_r, lim)
+            out[_HIP_PITCH[side]] += _clip((1.0 - w) * step_p, lim)
+            out[_HIP_ROLL[side]] += _clip((1.0 - w) * step_r, lim)
+
+
+def _clip(x: float, lim: float) -> float:
+    return lim if x > lim else (-lim if x < -lim else x)

@@ -1,0 +1,151 @@
+"""The robustness suite: its data, the quick suite end to end, worker independence, refusals."""
+
+import json
+
+import pytest
+
+import marta
+from marta import robustness
+from marta.cli import main
+from marta.errors import MartaInputError
+from marta.robustness import FACTORS, SUITE, Context, plan, run_suite
+
+
+def test_suite_has_the_promised_factors_and_magnitudes():
+    assert [f.name for f in SUITE] == ["push", "slope", "bumps", "latency", "contact", "long"]
+    assert FACTORS["push"].magnitudes == (2.5, 5.0, 10.0, 15.0, 20.0)
+    assert FACTORS["push"].variants == ("+x", "-x", "+y", "-y")
+    assert len(FACTORS["push"].phases) >= 3
+    assert FACTORS["slope"].magnitudes == (0.5, 1.0, 2.0, 3.0, 4.0, 5.0)
+    assert FACTORS["slope"].variants == ("up", "down", "left", "right")
+    assert FACTORS["bumps"].magnitudes == (1.0, 2.0, 3.0, 5.0, 7.0, 10.0)
+    assert FACTORS["latency"].magnitudes == (0.0, 10.0, 20.0, 30.0, 40.0)
+    assert set(FACTORS["contact"].magnitudes) >= {
+        "elliptic, impratio 1",
+        "elliptic, impratio 10",
+        "time constant x2",
+    }
+    assert FACTORS["long"].magnitudes[0] >= 120.0
+    assert robustness.BUMP_LAYOUT_SEED >= 1000
+    # Every acceptance item names a cell of the full suite.
+    for a in robustness.ACCEPTANCE:
+        assert a.magnitude in FACTORS[a.factor].magnitudes
+
+
+def test_full_plan_pushes_at_three_phases_of_the_gait_period():
+    gait = marta.load_gait()
+    period = float(gait.genome[0])
+    cells = plan(list(FACTORS), Context(period, 20.0, False), seconds=20.0, quick=False)
+    assert len(cells["push"]) == 4 * 3 * 5
+    starts = sorted({c.trial.push[2] for c in cells["push"] if c.trial.push})
+    assert starts == pytest.approx([8.0, 8.0 + period / 3, 8.0 + 2 * period / 3])
+    assert {c.trial.push[3] for c in cells["push"] if c.trial.push} == {0.1}
+    assert len(cells["slope"]) == 24 and len(cells["bumps"]) == 6
+    assert [c.trial.latency_ms for c in cells["latency"]] == [0, 10, 20, 30, 40]
+    assert cells["long"][0].seconds >= 120.0
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("robustness")
+    res = run_suite(out_dir=out, quick=True, workers=2, progress=False)
+    return out, res, (out / "robustness.json").read_text()
+
+
+@pytest.mark.slow
+def test_quick_suite_writes_its_files(quick):
+    out, res, text = quick
+    data = json.loads(text)
+    assert data == json.loads(json.dumps(res.to_dict()))
+    assert data["format"] == robustness.FORMAT
+    assert data["settings"]["trials"] == robustness.QUICK_TRIALS
+    assert list(data["factors"]) == [f.name for f in SUITE]
+    for f in SUITE:
+        fd = data["factors"][f.name]
+        assert fd["magnitudes"] == list(f.quick)
+        assert list(fd["summary"]) == list(f.variants)
+        assert (out / f"{f.name}.png").stat().st_size > 1000
+        for c in fd["cells"]:
+            assert c["trials"] == len(c["per_trial"]) == robustness.QUICK_TRIALS
+            assert 0.0 <= c["survival"] <= 1.0
+            assert c["trials_up"] == sum(not t["fell"] for t in c["per_trial"])
+            assert c["command"].startswith("marta walk ")
+            if c["conditions"]["scene"]:
+                assert (out / c["conditions"]["scene"]).is_file()
+    assert set(data["factors"]["push"]["bisection"]) == {"+x", "-x", "+y", "-y"}
+    assert len(data["acceptance"]) == len(robustness.ACCEPTANCE)
+    page = (out / "robustness.html").read_text()
+    assert "<script" not in page and "push.png" in page
+    assert sorted(p.name for p in (out / "scenes").iterdir()) == [
+        "bumps_5mm_s1000.xml",
+        "contact_elliptic_i10.xml",
+        *[f"slope_{d}_3deg.xml" for d in ("down", "left", "right", "up")],
+    ]
+    assert len(res.summary_lines()) == len(SUITE) + 1
+
+
+@pytest.mark.slow
+def test_the_worker_count_never_changes_the_result(quick):
+    out, _, text = quick
+    run_suite(out_dir=out, quick=True, workers=1, progress=False)
+    assert (out / "robustness.json").read_text() == text
+
+
+@pytest.mark.slow
+def test_a_cell_is_its_recorded_walk(quick):
+    """A cell's figures are exactly `marta walk` with the suite's seed and its conditions."""
+    _, res, _ = quick
+    cell = res.factors["latency"]["cells"][0]
+    w = marta.walk(trials=2, seconds=4.0, seed=robustness.DEFAULT_SEED, latency_ms=20.0, say=None)
+    assert [t["time_s"] for t in w.trials] == [t["time_s"] for t in cell["per_trial"]]
+    assert [t["dx_m"] for t in w.trials] == [t["dx_m"] for t in cell["per_trial"]]
+
+
+@pytest.mark.slow
+def test_cli_quick_json(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["robustness", "--quick", "--factors", "latency,contact", "--out", str(out),
+                 "--workers", "1", "--json"]) == 0  # fmt: skip
+    d = json.loads(capsys.readouterr().out)
+    assert list(d["factors"]) == ["latency", "contact"]
+    assert (out / "latency.png").is_file() and (out / "robustness.html").is_file()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--factors", "push,wind"], "unknown 'wind'"),
+        (["--factors", ","], "none given"),
+        (["--trials", "0"], "--trials"),
+        (["--seconds", "5", "--factors", "push"], "the pushes end at"),
+        (["--seed", "2027"], "trained or tested with"),
+        (["no_such_gait.json"], "no_such_gait.json"),
+    ],
+)
+def test_bad_input_exits_2_before_any_trial(tmp_path, capsys, args, message):
+    out = tmp_path / "never"
+    assert main(["robustness", "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and message in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_unwritable_out_exits_2(tmp_path, capsys):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    assert main(["robustness", "--quick", "--out", str(f)]) == 2
+    assert main(["robustness", "--quick", "--out", str(f / "sub")]) == 2
+    assert "not a" in capsys.readouterr().err
+
+
+def test_api_refuses_bad_workers(tmp_path):
+    with pytest.raises(MartaInputError, match="workers"):
+        run_suite(out_dir=tmp_path, quick=True, workers=0, progress=False)
+
+
+@pytest.mark.slow
+def test_plots_and_page_redraw_from_the_json_alone(quick):
+    out, _, text = quick
+    (out / "slope.png").unlink()
+    files = robustness.rewrite_outputs(out)
+    assert files["slope"].is_file() and (out / "robustness.json").read_text() == text
