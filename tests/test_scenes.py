@@ -119,3 +119,10 @@ def test_scene_without_the_robot_is_a_clear_error(tmp_path):
     p.write_text("<mujoco><worldbody>")
     with pytest.raises(MartaInputError, match="scene"):
         Simulator(SimConfig(), p)
+
+
+def test_written_scenes_include_the_robot_relatively(tmp_path):
+    p = scenes.write_scene(scenes.slope(1.0, "up"), tmp_path / "deep" / "er" / "s.xml")
+    include = next(line for line in p.read_text().splitlines() if "<include" in line)
+    assert 'file="/' not in include and include.strip().endswith('marta.xml"/>')
+    Simulator(SimConfig(), p)  # still loads

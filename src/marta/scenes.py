@@ -212,5 +212,13 @@ def contact(cone: str = "elliptic", impratio: float = 10.0, solref_scale: float 
 
 
 def write_scene(text: str, path: str | os.PathLike[str]) -> Path:
-    """Write a scene file atomically."""
-    return atomic_write_text(Path(path), text)
+    """Write a scene file atomically, including the robot by a path relative to it.
+
+    A relative include keeps a folder of scenes usable wherever the checkout (or the
+    installed package) and the folder move together, e.g. scenes committed with results.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    robot = _robot_xml()
+    rel = os.path.relpath(robot, path.parent.resolve())
+    return atomic_write_text(path, text.replace(f'file="{robot}"', f'file="{rel}"'))
