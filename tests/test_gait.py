@@ -77,3 +77,15 @@ def test_missing_file_and_directory(tmp_path):
         load_gait(tmp_path / "nope.json")
     with pytest.raises(MartaInputError, match="not found"):
         load_gait(tmp_path)  # a directory without best.json
+
+
+def test_named_shipped_gaits():
+    from marta.experiments import get_experiment
+    from marta.gait import SHIPPED_GAITS
+
+    assert load_gait("shipped").to_dict() == load_gait().to_dict()
+    b = load_gait("balance")
+    assert b.label == "ROBUST-B" and b.experiment == get_experiment("ROBUST-B")
+    assert np.array_equal(b.genome, load_gait().genome)  # the same genome, with feedback
+    assert b.experiment.controller.balance.active
+    assert set(SHIPPED_GAITS) == {"shipped", "balance"}

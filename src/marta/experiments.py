@@ -16,7 +16,7 @@ from typing import Any
 from marta.control.ankle import AnkleConfig
 from marta.control.balance import BalanceConfig
 from marta.control.decoupled import ControllerConfig
-from marta.control.waist import WaistConfig
+from marta.control.waist import TABLE7_GAINS, WaistConfig
 from marta.errors import MartaInputError
 from marta.schemas import GAINS, read_json, validate
 from marta.sim import ROBUST_PERTURBATION, PerturbationConfig, SimConfig
@@ -153,6 +153,37 @@ def load_gains_file(path: str | Path) -> dict[str, tuple[float, float, float]]:
     return out
 
 
+#: ROBUST-B's walking-balance gains and waist pitch kp [rad/rad]: the search of
+#: scripts/tune_balance.py on the shipped genome (data/balance_gait.json records the commands).
+ROBUST_B_BALANCE = BalanceConfig(
+    kp_pitch=-1.0011908596552506,
+    kd_pitch=-0.04315451888876953,
+    ki_pitch=-0.3314741540834474,
+    kp_roll=1.4590990500039798,
+    kd_roll=0.08490349138200404,
+    ki_roll=0.2743286509257601,
+    step_pitch=0.25961269774213314,
+    step_roll=-0.44386599759661305,
+)
+ROBUST_B_WAIST_PITCH_KP = 3.7563849093355737
+
+
+def _robust_b() -> Experiment:
+    base = _arm(
+        "ROBUST-B",
+        "ours: ROBUST's gait and randomisation with the walking-balance feedback (pelvis-IMU "
+        "ankle P/D/I by pad load, swing-hip stepping) and its tuned waist pitch kp",
+        _ALL_PID,
+        fitness="FF5",
+        perturbation=ROBUST_PERTURBATION,
+        thesis="beyond the thesis (its future work: ankle strategies while walking)",
+        ramp_cycles=8,
+    )
+    _, ki, kd = TABLE7_GAINS["waist_pitch"]
+    base = base.with_gains({"waist_pitch": (ROBUST_B_WAIST_PITCH_KP, ki, kd)})
+    return replace(base, controller=replace(base.controller, balance=ROBUST_B_BALANCE))
+
+
 def _final() -> Experiment:
     base = _arm(
         "FINAL",
@@ -243,6 +274,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             thesis="beyond the thesis",
             ramp_cycles=8,
         ),
+        _robust_b(),
     )
 }
 

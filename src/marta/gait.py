@@ -35,6 +35,11 @@ from marta.schemas import GAIT, read_json, validate
 
 GAIT_FORMAT = "marta-gait/2"
 SHIPPED_GAIT = Path(__file__).resolve().parent / "data" / "best_gait.json"
+#: Gaits shipped with the package, by name (`load_gait("balance")`, `--genome balance`).
+SHIPPED_GAITS: dict[str, Path] = {
+    "shipped": SHIPPED_GAIT,
+    "balance": SHIPPED_GAIT.parent / "balance_gait.json",
+}
 #: The experiment a bare genome (no experiment recorded) walks with.
 DEFAULT_EXPERIMENT = "EXP-05"
 #: Keys of a gait file that `Gait` holds itself (the rest is `meta`).
@@ -158,12 +163,15 @@ def load_gait(path: str | os.PathLike[str] | None = None) -> Gait:
     """Read a gait file (default: the shipped gait).
 
     Args:
-        path: A gait file, a run's ``best.json``, a run directory, or a bare genome JSON.
+        path: A gait file, a run's ``best.json``, a run directory, a bare genome JSON, or
+            the name of a shipped gait (`SHIPPED_GAITS`) when no such file exists.
 
     Raises:
         MartaInputError: the file is missing or not a gait (one line naming it).
     """
     p = SHIPPED_GAIT if path is None else Path(path)
+    if isinstance(path, str) and path in SHIPPED_GAITS and not p.exists():
+        p = SHIPPED_GAITS[path]
     if p.is_dir():
         p = p / "best.json"
     d = read_json(p, "gait")
