@@ -22,7 +22,6 @@ from pathlib import Path
 import marta
 from marta import scenes
 from marta.atomic import atomic_write_json
-from marta.control.balance import BalanceConfig
 from marta.robustness import BUMP_LAYOUT_SEED
 
 CONDITIONS: dict[str, dict] = {
