@@ -123,3 +123,16 @@ def test_links_at_output_names_are_replaced_not_followed(tmp_path):
     assert victim.read_text() == "do not touch"
     for t in targets:
         assert not t.is_symlink() and t.stat().st_size > 0
+
+
+def test_walk_video_never_clobbers_a_file_it_did_not_write(tmp_path, capsys):
+    """A link (or any foreign file) at the video's log name stops walk before it runs."""
+    import os
+
+    victim = tmp_path / "system_file"
+    victim.write_text("do not touch")
+    os.symlink(victim, tmp_path / "clip.npz")
+    argv = ["walk", "--trials", "1", "--seconds", "0.5", "--video", str(tmp_path / "clip.mp4")]
+    assert main(argv) == 2
+    assert "marta did not write" in capsys.readouterr().err
+    assert victim.read_text() == "do not touch" and not (tmp_path / "clip.mp4").exists()

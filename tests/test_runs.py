@@ -459,3 +459,15 @@ def test_sigterm_is_like_ctrl_c(tmp_path):
     assert json.loads((out / "status.json").read_text())["state"] == "interrupted"
     assert main(["resume", str(out), "--backend", "serial", "--quiet"]) == 0
     assert json.loads((out / "status.json").read_text())["state"] == "complete"
+
+
+def test_garbage_rows_in_history_are_refused(tmp_path, capsys):
+    out = tmp_path / "g"
+    assert main(_tiny_args(out)) == 0
+    lines = (out / "history.csv").read_text().splitlines()
+    cells = lines[1].split(",")
+    cells[4] = "lots"
+    (out / "history.csv").write_text("\n".join([lines[0], ",".join(cells), *lines[2:]]) + "\n")
+    capsys.readouterr()
+    assert main(["resume", str(out), "--generations", "2", "--backend", "serial", "--quiet"]) == 2
+    assert "not a number" in capsys.readouterr().err

@@ -316,10 +316,8 @@ class Run:
         ):
             raise MartaInputError(f"{ck_file}: best = {best!r:.60} is not a best genome record")
         run.best = best
-        run.history = _read_rows(path / HISTORY, done, len(HISTORY_COLUMNS))
-        run.eval_rows = _read_rows(
-            path / EVALUATIONS, n_eval, len(evaluation_columns(config.trials))
-        )
+        run.history = _read_rows(path / HISTORY, done, list(HISTORY_COLUMNS))
+        run.eval_rows = _read_rows(path / EVALUATIONS, n_eval, evaluation_columns(config.trials))
         _clean_temps(path)
         if generations is not None:
             raw = read_json_object(path / CONFIG)
@@ -479,8 +477,13 @@ class Run:
         self._status("running", gen)
 
 
-def _read_rows(path: Path, n: int, width: int) -> list[list[str]]:
-    """The first `n` data rows of one of the run's CSVs, checked for shape."""
+def _read_rows(path: Path, n: int, columns: list[str]) -> list[list[str]]:
+    """The first `n` data rows of one of the run's CSVs, checked for shape and numbers.
+
+    Every column but ``status`` and ``error`` must hold a number (or be empty).
+    """
+    width = len(columns)
+    numeric = [j for j, c in enumerate(columns) if c not in ("status", "error")]
     if n == 0:
         return []
     try:
@@ -497,6 +500,16 @@ def _read_rows(path: Path, n: int, width: int) -> list[list[str]]:
             raise MartaInputError(
                 f"{path}: row {k + 1} has {len(row)} fields, expected {width}; cannot resume"
             )
+        for j in numeric:
+            cell = row[j]
+            try:
+                if cell != "":
+                    float(cell)
+            except ValueError:
+                raise MartaInputError(
+                    f"{path}: row {k + 1}, column {j + 1} = {cell[:20]!r} is not a number; "
+                    "cannot resume"
+                ) from None
     return rows[:n]
 
 
