@@ -293,15 +293,19 @@ STANDING = {"T": 0.8, "D_plus": 0.0, "A_plvP": 0.0, "O_plvP": 0.12, "A_plvR": 0.
             "t2_plvR": 0.0, "C_knP": 0.0, "O_knP": -0.25, "t2_knP": 0.0}  # fmt: skip
 
 
+def _long_train_args(tmp_path: Path, out: Path, seconds: str = "4") -> list[str]:
+    """A training whose genomes stand for the whole trial, so it lasts several seconds."""
+    g = tmp_path / "standing.json"
+    g.write_text(json.dumps(STANDING))
+    return ["train", "--experiment", "EXP-05", "--optimizer", "cma", "--init-genome", str(g),
+            "--sigma0", "0.0001", "--population", "4", "--generations", "30", "--trials", "1",
+            "--seconds", seconds, "--backend", "serial", "--quiet", "--out", str(out)]  # fmt: skip
+
+
 @pytest.mark.slow
 def test_second_writer_is_refused_while_the_first_trains(tmp_path):
     out = tmp_path / "held"
-    g = tmp_path / "standing.json"
-    g.write_text(json.dumps(STANDING))
-    # genomes that stand for the whole trial, so the first training lasts long enough
-    args = ["train", "--experiment", "EXP-05", "--optimizer", "cma", "--init-genome", str(g),
-            "--sigma0", "0.0001", "--population", "4", "--generations", "30", "--trials", "1",
-            "--seconds", "4", "--backend", "serial", "--quiet", "--out", str(out)]  # fmt: skip
+    args = _long_train_args(tmp_path, out)
     first = subprocess.Popen([sys.executable, "-m", "marta.cli", *args],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
     deadline = time.monotonic() + 60
@@ -442,11 +446,7 @@ def test_interrupted_status_and_stale_running(tmp_path):
 @pytest.mark.slow
 def test_sigterm_is_like_ctrl_c(tmp_path):
     out = tmp_path / "term"
-    g = tmp_path / "standing.json"
-    g.write_text(json.dumps(STANDING))
-    args = ["train", "--experiment", "EXP-05", "--optimizer", "cma", "--init-genome", str(g),
-            "--sigma0", "0.0001", "--population", "4", "--generations", "30", "--trials", "1",
-            "--seconds", "3", "--backend", "serial", "--quiet", "--out", str(out)]  # fmt: skip
+    args = _long_train_args(tmp_path, out, seconds="3")
     p = subprocess.Popen([sys.executable, "-m", "marta.cli", *args],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     deadline = time.monotonic() + 60
