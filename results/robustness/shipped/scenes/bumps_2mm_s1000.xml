@@ -1,6 +1,6 @@
 <!-- 1304 random 2 mm bumps, 20% of the path, seed 1000 (written by marta.scenes) -->
 <mujoco model="marta_bumps_2mm_s1000">
-  <include file="/work/main/src/marta/models/marta/marta.xml"/>
+  <include file="../../../../src/marta/models/marta/marta.xml"/>
 
   <option timestep="0.002" integrator="implicitfast" cone="pyramidal" impratio="1" iterations="30" ls_iterations="10" tolerance="1e-8">
     <flag energy="disable"/>

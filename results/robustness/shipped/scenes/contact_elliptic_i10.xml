@@ -1,6 +1,6 @@
 <!-- flat floor, elliptic cone, impratio 10, contact time constant x1 (written by marta.scenes) -->
 <mujoco model="marta_contact_elliptic_i10_s1">
-  <include file="/work/main/src/marta/models/marta/marta.xml"/>
+  <include file="../../../../src/marta/models/marta/marta.xml"/>
 
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10" iterations="30" ls_iterations="10" tolerance="1e-8">
     <flag energy="disable"/>

@@ -1,6 +1,6 @@
 <!-- 2 deg slope, rising left (written by marta.scenes) -->
 <mujoco model="marta_slope_left_2">
-  <include file="/work/main/src/marta/models/marta/marta.xml"/>
+  <include file="../../../../src/marta/models/marta/marta.xml"/>
 
   <option timestep="0.002" integrator="implicitfast" cone="pyramidal" impratio="1" iterations="30" ls_iterations="10" tolerance="1e-8">
     <flag energy="disable"/>
