@@ -126,3 +126,14 @@ def test_written_scenes_include_the_robot_relatively(tmp_path):
     include = next(line for line in p.read_text().splitlines() if "<include" in line)
     assert 'file="/' not in include and include.strip().endswith('marta.xml"/>')
     Simulator(SimConfig(), p)  # still loads
+
+
+def test_contact_variants_are_solved_to_convergence(scene_dir):
+    """With the elliptic cone at impratio 10 the shipped 30 iterations let the feet creep."""
+    from marta.experiments import get_experiment
+    from marta.rollout import run_trial
+
+    e = get_experiment("EXP-01")
+    sim = _sim(scene_dir, "ell10", scenes.contact("elliptic", 10.0), perturbation=e.perturbation)
+    assert sim.model.opt.iterations == scenes.CONTACT_ITERATIONS
+    assert not any(run_trial(e, None, s, 5.0, sim=sim).fell for s in range(4))

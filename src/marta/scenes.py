@@ -26,7 +26,7 @@ CLEAR_START = 0.15
 
 _OPTIONS = (
     '<option timestep="0.002" integrator="implicitfast" cone="{cone}" impratio="{impratio:g}" '
-    'iterations="30" ls_iterations="10" tolerance="1e-8"{override}>\n'
+    'iterations="{iterations}" ls_iterations="{ls_iterations}" tolerance="1e-8"{override}>\n'
     '    <flag energy="disable"{flag}/>\n'
     "  </option>"
 )
@@ -78,13 +78,18 @@ def _scene(
     impratio: float = 1.0,
     solref_scale: float = 1.0,
     memory: str = "8M",
+    iterations: int = 30,
+    ls_iterations: int = 10,
 ) -> str:
     override = flag = ""
     if solref_scale != 1.0:
         # MuJoCo's default contact time constant is 0.02 s; the override applies to all.
         override = f' o_solref="{0.02 * solref_scale:g} 1"'
         flag = ' override="enable"'
-    options = _OPTIONS.format(cone=cone, impratio=impratio, override=override, flag=flag)
+    options = _OPTIONS.format(
+        cone=cone, impratio=impratio, override=override, flag=flag, iterations=iterations,
+        ls_iterations=ls_iterations,
+    )  # fmt: skip
     return _SCENE.format(
         name=name, title=title, robot=_robot_xml(), options=options, memory=memory,
         terrain=terrain,
@@ -183,8 +188,17 @@ def bumps(
     )
 
 
+#: Solver iterations of the contact variants. The shipped scene's 30 are sometimes used up
+#: on the flat floor (raising them moves the shipped gait's 35 s walks by < 1 mm), and with
+#: the elliptic cone at impratio 10 they are not enough: the unconverged contact forces let
+#: the standing robot's feet creep sideways until it falls (3 of 6 seeds within 5 s, waist
+#: fixed); with 100 it stands (6/6). A variant should change the contact model, not how
+#: well it is solved.
+CONTACT_ITERATIONS = 100
+
+
 def contact(cone: str = "elliptic", impratio: float = 10.0, solref_scale: float = 1.0) -> str:
-    """The flat floor under another contact model.
+    """The flat floor under another contact model (solved with `CONTACT_ITERATIONS`).
 
     Args:
         cone: "pyramidal" (the shipped scene's) or "elliptic" friction cone.
@@ -208,6 +222,8 @@ def contact(cone: str = "elliptic", impratio: float = 10.0, solref_scale: float 
         cone=cone,
         impratio=impratio,
         solref_scale=solref_scale,
+        iterations=CONTACT_ITERATIONS,
+        ls_iterations=CONTACT_ITERATIONS // 2,
     )
 
 
