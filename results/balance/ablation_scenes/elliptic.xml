@@ -2,7 +2,7 @@
 <mujoco model="marta_contact_elliptic_i10_s1">
   <include file="../../../src/marta/models/marta/marta.xml"/>
 
-  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10" iterations="30" ls_iterations="10" tolerance="1e-8">
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10" iterations="100" ls_iterations="50" tolerance="1e-8">
     <flag energy="disable"/>
   </option>
   <size memory="8M"/>
