@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -134,3 +136,41 @@ def _alive(pid: int) -> bool:
             return f.read().rsplit(")", 1)[1].split()[0] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_conditioned_trials_equal_walk_under_the_same_condition():
+    """ROBUST-D's trial i walks its condition i; marta.walk under it gives the same figures."""
+    from dataclasses import replace
+
+    import marta
+    from marta import scenes
+
+    exp = get_experiment("ROBUST-D")
+    g = marta.load_gait("balance")
+    spec = EvalSpec.make(exp, "FF5", trials=7, seconds=9.0, run_seed=3)
+    r = SerialEvaluator(spec).evaluate([0], g.genome[None, :])[0]
+    plain = g.with_experiment(replace(exp, conditions=()))
+    for i in (1, 5, 6):  # slope up, bumps, push +x
+        c = exp.condition(i)
+        kw = {}
+        if c.scene is not None:
+            kw["scene"] = scenes.write_scene(c.scene_text(), Path(f"/tmp/marta-test-c{i}.xml"))
+        if c.push is not None:
+            p = dict(c.push)
+            kw["push"] = marta.Push(p["force_n"], p["direction"], p["at_s"], p["duration_s"])
+        w = marta.walk(plain, trials=i + 1, seconds=9.0, seed=3, say=None, **kw)
+        got, want = r.trials[i], w.trials[i]
+        assert (got["dx_m"], got["time_s"], got["fell"]) == (want["dx_m"], want["time_s"],
+                                                            want["fell"])  # fmt: skip
+
+
+def test_conditions_round_trip_and_keep_old_hashes():
+    from marta.experiments import TrialCondition, experiment_from_dict
+
+    exp = get_experiment("ROBUST-D")
+    assert experiment_from_dict(exp.to_dict()) == exp
+    assert "conditions" not in get_experiment("ROBUST").to_dict()
+    with pytest.raises(MartaInputError, match="kind"):
+        TrialCondition.make({"kind": "lava"})
+    with pytest.raises(MartaInputError, match="latency"):
+        TrialCondition.make(latency_ms=-1)

@@ -8,7 +8,7 @@ travel to worker processes and into `config.json`.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -41,6 +41,96 @@ THESIS_PERTURBATION = PerturbationConfig(
 _ALL_PID = {"waist_yaw": "PID", "waist_roll": "PID", "waist_pitch": "PID"}
 
 
+_SCENE_KINDS = ("flat", "slope", "bumps", "contact")
+_PUSH_DIRS = ("+x", "-x", "+y", "-y")
+
+
+@dataclass(frozen=True)
+class TrialCondition:
+    """The floor and disturbances of one trial (for training under them).
+
+    Attributes:
+        scene: How to write the trial's scene with `marta.scenes`: ``{"kind": "slope",
+            "degrees": 3, "direction": "up"}``, ``{"kind": "bumps", "height_mm": 5,
+            "seed": 501}``, ``{"kind": "contact", "cone": "elliptic", "impratio": 10}`` or
+            None for the shipped flat floor. Kept as arguments, not a file, so the
+            condition travels to any worker and into config.json.
+        latency_ms: Actuator latency [ms].
+        push: A chest push ``{"force_n", "direction", "at_s", "duration_s"}`` or None.
+    """
+
+    scene: tuple[tuple[str, Any], ...] | None = None
+    latency_ms: float = 0.0
+    push: tuple[tuple[str, Any], ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.scene is not None:
+            kind = dict(self.scene).get("kind")
+            if kind not in _SCENE_KINDS:
+                raise MartaInputError(
+                    f"condition.scene.kind = {kind!r}; allowed: {', '.join(_SCENE_KINDS)}"
+                )
+        if not (isinstance(self.latency_ms, int | float) and 0.0 <= self.latency_ms <= 500.0):
+            raise MartaInputError(f"condition.latency_ms = {self.latency_ms!r} is outside [0, 500]")
+        if self.push is not None:
+            p = dict(self.push)
+            if p.get("direction") not in _PUSH_DIRS or not isinstance(
+                p.get("force_n"), int | float
+            ):
+                raise MartaInputError(
+                    f"condition.push = {p!r} needs force_n and direction in {_PUSH_DIRS}"
+                )
+
+    @classmethod
+    def make(
+        cls,
+        scene: dict[str, Any] | None = None,
+        latency_ms: float = 0.0,
+        push: dict[str, Any] | None = None,
+    ) -> TrialCondition:
+        """Build from plain dicts (the JSON form)."""
+        return cls(
+            None if scene is None else tuple(sorted(scene.items())),
+            float(latency_ms),
+            None if push is None else tuple(sorted(push.items())),
+        )
+
+    def scene_text(self) -> str | None:
+        """The MJCF of the trial's scene (None: the shipped flat floor)."""
+        if self.scene is None:
+            return None
+        from marta import scenes
+
+        kw = dict(self.scene)
+        kind = kw.pop("kind")
+        makers: dict[str, Callable[..., str]] = {
+            "flat": scenes.flat, "slope": scenes.slope, "bumps": scenes.bumps,
+            "contact": scenes.contact,
+        }  # fmt: skip
+        try:
+            return makers[kind](**kw)
+        except TypeError as e:
+            raise MartaInputError(f"condition.scene {dict(self.scene)}: {e}") from None
+
+    def push_tuple(self) -> tuple[float, tuple[float, float, float], float] | None:
+        """(start [s], force [N], duration [s]) as `rollout.run_trial` takes it."""
+        if self.push is None:
+            return None
+        p = dict(self.push)
+        f = float(p["force_n"])
+        axis = {"+x": (f, 0.0, 0.0), "-x": (-f, 0.0, 0.0), "+y": (0.0, f, 0.0),
+                "-y": (0.0, -f, 0.0)}[p["direction"]]  # fmt: skip
+        return (float(p.get("at_s", 8.0)), axis, float(p.get("duration_s", 0.1)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form."""
+        return {
+            "scene": None if self.scene is None else dict(self.scene),
+            "latency_ms": self.latency_ms,
+            "push": None if self.push is None else dict(self.push),
+        }
+
+
 @dataclass(frozen=True)
 class Experiment:
     """One experimental arm.
@@ -54,6 +144,8 @@ class Experiment:
         trials: Default trials per genome.
         perturbation: Ranges of the per-trial perturbations.
         thesis: Where the thesis describes it.
+        conditions: Floors and disturbances the trials cycle through (trial i of a genome
+            walks ``conditions[i % len(conditions)]``); empty: the flat floor throughout.
     """
 
     name: str
@@ -64,6 +156,11 @@ class Experiment:
     trials: int = 3
     perturbation: PerturbationConfig = field(default_factory=lambda: THESIS_PERTURBATION)
     thesis: str = ""
+    conditions: tuple[TrialCondition, ...] = ()
+
+    def condition(self, trial: int) -> TrialCondition | None:
+        """The condition of trial `trial` of a genome (None: the flat floor)."""
+        return self.conditions[trial % len(self.conditions)] if self.conditions else None
 
     def sim_config(self, latency_s: float = 0.0) -> SimConfig:
         """Simulator settings of this experiment (with an actuator latency [s])."""
@@ -77,7 +174,7 @@ class Experiment:
 
     def to_dict(self) -> dict:
         """JSON-able form (the inverse of `experiment_from_dict`)."""
-        return {
+        d = {
             "name": self.name,
             "description": self.description,
             "controller": self.controller.to_dict(),
@@ -87,6 +184,9 @@ class Experiment:
             "perturbation": self.perturbation.to_dict(),
             "thesis": self.thesis,
         }
+        if self.conditions:  # only when set, so older experiments keep their hash
+            d["conditions"] = [c.to_dict() for c in self.conditions]
+        return d
 
 
 def experiment_from_dict(d: Mapping[str, Any]) -> Experiment:
@@ -111,6 +211,7 @@ def experiment_from_dict(d: Mapping[str, Any]) -> Experiment:
         trials=int(d["trials"]),
         perturbation=PerturbationConfig.from_dict(d["perturbation"]),
         thesis=d.get("thesis", ""),
+        conditions=tuple(TrialCondition.make(**c) for c in d.get("conditions", [])),
     )
 
 
@@ -182,6 +283,33 @@ def _robust_b() -> Experiment:
     _, ki, kd = TABLE7_GAINS["waist_pitch"]
     base = base.with_gains({"waist_pitch": (ROBUST_B_WAIST_PITCH_KP, ki, kd)})
     return replace(base, controller=replace(base.controller, balance=ROBUST_B_BALANCE))
+
+
+#: The floors and disturbances ROBUST-D's trials cycle through: the issue's bar, with a
+#: training bump layout (seed 501) that the robustness suite (layouts 1000+) never walks.
+DISTURBANCE_CONDITIONS: tuple[TrialCondition, ...] = (
+    TrialCondition.make(),
+    *(TrialCondition.make({"kind": "slope", "degrees": 3.0, "direction": d})
+      for d in ("up", "down", "left", "right")),
+    TrialCondition.make({"kind": "bumps", "height_mm": 5.0, "seed": 501}),
+    *(TrialCondition.make(push={"force_n": 10.0, "direction": d, "at_s": 8.0,
+                                "duration_s": 0.1})
+      for d in ("+x", "-x", "+y", "-y")),
+    TrialCondition.make(latency_ms=20.0),
+)  # fmt: skip
+
+
+def _robust_d() -> Experiment:
+    b = _robust_b()
+    return replace(
+        b,
+        name="ROBUST-D",
+        description="ours: ROBUST-B trained under disturbances: each genome's trials walk "
+        "3 deg slopes, 5 mm bumps, 10 N pushes, 20 ms latency and the flat floor",
+        conditions=DISTURBANCE_CONDITIONS,
+        trials=len(DISTURBANCE_CONDITIONS),
+        seconds=20.0,
+    )
 
 
 def _final() -> Experiment:
@@ -275,6 +403,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             ramp_cycles=8,
         ),
         _robust_b(),
+        _robust_d(),
     )
 }
 

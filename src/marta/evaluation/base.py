@@ -14,20 +14,24 @@ with `register_backend`; `make_evaluator` builds one by name.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
 from marta.errors import MartaInputError
-from marta.experiments import Experiment
+from marta.experiments import Experiment, TrialCondition
 from marta.fitness import fitness_of
 from marta.rollout import run_trial, trial_seed, trial_stratum
-from marta.sim import Simulator
+from marta.scenes import write_scene
+from marta.sim import SCENE_XML, Simulator
 
 Progress = Callable[[int], None]
 
@@ -111,16 +115,30 @@ class EvalResult:
 
 
 # ---------------------------------------------------------------- worker side
-_WORKER_CACHE: dict[str, Simulator] = {}
+_WORKER_CACHE: dict[tuple[str, str], Simulator] = {}
+_SCENE_DIR: list[str] = []
 
 
-def worker_simulator(spec: EvalSpec) -> Simulator:
-    """This process's Simulator for `spec` (built once, reused for every genome)."""
-    key = spec.key()
+def worker_simulator(spec: EvalSpec, condition: TrialCondition | None = None) -> Simulator:
+    """This process's Simulator for `spec` under `condition` (built once, then reused).
+
+    A condition's scene is written into a private temporary folder of this process: it is
+    a pure function of the condition's arguments, so every worker builds the same floor.
+    """
+    key = (spec.key(), json.dumps(None if condition is None else condition.to_dict()))
     sim = _WORKER_CACHE.get(key)
     if sim is None:
-        sim = Simulator(spec.experiment.sim_config())
-        _WORKER_CACHE.clear()
+        if not any(k[0] == key[0] for k in _WORKER_CACHE):
+            _WORKER_CACHE.clear()  # a new spec: the old simulators are done with
+        text = None if condition is None else condition.scene_text()
+        path: str | Path = SCENE_XML
+        if text is not None:
+            if not _SCENE_DIR:
+                _SCENE_DIR.append(tempfile.mkdtemp(prefix="marta-scenes-"))
+            name = hashlib.sha256(text.encode()).hexdigest()[:16] + ".xml"
+            path = write_scene(text, Path(_SCENE_DIR[0]) / name)
+        latency = 0.0 if condition is None else condition.latency_ms / 1000.0
+        sim = Simulator(spec.experiment.sim_config(latency), path)
         _WORKER_CACHE[key] = sim
     return sim
 
@@ -135,13 +153,15 @@ def evaluate_genome(
     """Run all trials of one genome (in whichever process calls it)."""
     if faults is not None:
         faults.apply(genome_id, attempt)
-    sim = worker_simulator(spec)
     g = np.asarray(genome, dtype=np.float64)
     trials = []
     for i in range(spec.trials):
+        condition = spec.experiment.condition(i)
+        sim = worker_simulator(spec, condition)
         seed = trial_seed(spec.run_seed, genome_id, i)
         stratum = trial_stratum(spec.run_seed, genome_id, i, spec.trials)
-        r = run_trial(spec.experiment, g, seed, spec.seconds, sim=sim, stratum=stratum)
+        push = None if condition is None else condition.push_tuple()
+        r = run_trial(spec.experiment, g, seed, spec.seconds, sim=sim, stratum=stratum, push=push)
         trials.append(r.to_dict())
         if r.status != "ok":
             return EvalResult(genome_id, math.nan, trials, "diverged", r.error, attempt)
