@@ -88,4 +88,6 @@ def test_named_shipped_gaits():
     assert b.label == "ROBUST-B" and b.experiment == get_experiment("ROBUST-B")
     assert np.array_equal(b.genome, load_gait().genome)  # the same genome, with feedback
     assert b.experiment.controller.balance.active
-    assert set(SHIPPED_GAITS) == {"shipped", "balance"}
+    assert set(SHIPPED_GAITS) == {"shipped", "balance", "robust-d"}
+    d = load_gait("robust-d")
+    assert d.label == "ROBUST-D" and d.experiment.controller == b.experiment.controller

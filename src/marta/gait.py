@@ -39,6 +39,7 @@ SHIPPED_GAIT = Path(__file__).resolve().parent / "data" / "best_gait.json"
 SHIPPED_GAITS: dict[str, Path] = {
     "shipped": SHIPPED_GAIT,
     "balance": SHIPPED_GAIT.parent / "balance_gait.json",
+    "robust-d": SHIPPED_GAIT.parent / "robust_d_gait.json",
 }
 #: The experiment a bare genome (no experiment recorded) walks with.
 DEFAULT_EXPERIMENT = "EXP-05"
