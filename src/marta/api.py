@@ -35,7 +35,7 @@ from marta.config import (
 )
 from marta.control.tfs import genome_to_dict
 from marta.errors import MartaInputError
-from marta.experiments import EXPERIMENTS, Experiment
+from marta.experiments import EXPERIMENTS, PUSH_DIRECTIONS, Experiment, push_vector
 from marta.gait import Gait, load_gait, save_gait
 
 __all__ = [
@@ -58,13 +58,6 @@ __all__ = [
 DEFAULT_WALK_TRIALS = 3
 #: Duration of the chest push of `stand` and `walk` [s].
 DEFAULT_PUSH_DURATION_S = 0.1
-#: Push directions: name -> unit vector in the world frame (+x is forward).
-PUSH_DIRECTIONS: dict[str, tuple[float, float, float]] = {
-    "+x": (1.0, 0.0, 0.0),
-    "-x": (-1.0, 0.0, 0.0),
-    "+y": (0.0, 1.0, 0.0),
-    "-y": (0.0, -1.0, 0.0),
-}
 _PUSH_ALIASES = {"x": "+x", "y": "+y"}
 Say = Callable[[str], None]
 
@@ -124,8 +117,7 @@ class Push:
 
     def as_tuple(self) -> tuple[float, tuple[float, float, float], float]:
         """(start [s], force vector [N], duration [s]) as `rollout.run_trial` takes it."""
-        u = PUSH_DIRECTIONS[self.direction]
-        vec = (u[0] * self.force_n, u[1] * self.force_n, u[2] * self.force_n)
+        vec = push_vector(self.force_n, self.direction)
         return (float(self.at_s), vec, float(self.duration_s))
 
     def to_dict(self) -> dict[str, Any]:
@@ -307,7 +299,10 @@ def walk(
             f"up {r.time_s:.1f} s{' (fell)' if r.fell else ''}"
         )
     keys = ("seed", "dx_m", "dy_m", "time_s", "fell", "fitness", "perturbation", "status")
-    rows = [{**{k: r.to_dict()[k] for k in keys}, "conditions": conditions} for r in results]
+    rows = []
+    for r in results:
+        d = r.to_dict()
+        rows.append({**{k: d[k] for k in keys}, "conditions": conditions})
     out = WalkResult(
         experiment=exp.name,
         genome=genome_to_dict(g.genome),

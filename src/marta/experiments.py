@@ -42,7 +42,19 @@ _ALL_PID = {"waist_yaw": "PID", "waist_roll": "PID", "waist_pitch": "PID"}
 
 
 _SCENE_KINDS = ("flat", "slope", "bumps", "contact")
-_PUSH_DIRS = ("+x", "-x", "+y", "-y")
+#: Push directions: name -> unit vector in the world frame (+x is forward, +y to the left).
+PUSH_DIRECTIONS: dict[str, tuple[float, float, float]] = {
+    "+x": (1.0, 0.0, 0.0),
+    "-x": (-1.0, 0.0, 0.0),
+    "+y": (0.0, 1.0, 0.0),
+    "-y": (0.0, -1.0, 0.0),
+}
+
+
+def push_vector(force_n: float, direction: str) -> tuple[float, float, float]:
+    """The force vector [N] of a push of `force_n` [N] in `direction` (`PUSH_DIRECTIONS`)."""
+    u = PUSH_DIRECTIONS[direction]
+    return (u[0] * force_n, u[1] * force_n, u[2] * force_n)
 
 
 @dataclass(frozen=True)
@@ -74,11 +86,12 @@ class TrialCondition:
             raise MartaInputError(f"condition.latency_ms = {self.latency_ms!r} is outside [0, 500]")
         if self.push is not None:
             p = dict(self.push)
-            if p.get("direction") not in _PUSH_DIRS or not isinstance(
+            if p.get("direction") not in PUSH_DIRECTIONS or not isinstance(
                 p.get("force_n"), int | float
             ):
                 raise MartaInputError(
-                    f"condition.push = {p!r} needs force_n and direction in {_PUSH_DIRS}"
+                    f"condition.push = {p!r} needs force_n and direction in "
+                    f"{tuple(PUSH_DIRECTIONS)}"
                 )
 
     @classmethod
@@ -117,10 +130,8 @@ class TrialCondition:
         if self.push is None:
             return None
         p = dict(self.push)
-        f = float(p["force_n"])
-        axis = {"+x": (f, 0.0, 0.0), "-x": (-f, 0.0, 0.0), "+y": (0.0, f, 0.0),
-                "-y": (0.0, -f, 0.0)}[p["direction"]]  # fmt: skip
-        return (float(p.get("at_s", 8.0)), axis, float(p.get("duration_s", 0.1)))
+        vec = push_vector(float(p["force_n"]), p["direction"])
+        return (float(p.get("at_s", 8.0)), vec, float(p.get("duration_s", 0.1)))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form."""
