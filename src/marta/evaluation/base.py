@@ -14,6 +14,7 @@ with `register_backend`; `make_evaluator` builds one by name.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -62,8 +63,9 @@ class EvalSpec:
         fitness_of(fitness)
         return cls(experiment, fitness.upper(), int(trials), float(seconds), int(run_seed))
 
+    @functools.cached_property
     def key(self) -> str:
-        """A canonical string for caching per-worker state."""
+        """A canonical string for caching per-worker state (computed once per spec)."""
         return json.dumps(self.experiment.to_dict(), sort_keys=True)
 
 
@@ -125,7 +127,7 @@ def worker_simulator(spec: EvalSpec, condition: TrialCondition | None = None) ->
     A condition's scene is written into a private temporary folder of this process: it is
     a pure function of the condition's arguments, so every worker builds the same floor.
     """
-    key = (spec.key(), json.dumps(None if condition is None else condition.to_dict()))
+    key = (spec.key, json.dumps(None if condition is None else condition.to_dict()))
     sim = _WORKER_CACHE.get(key)
     if sim is None:
         if not any(k[0] == key[0] for k in _WORKER_CACHE):
