@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 
@@ -25,7 +26,9 @@ from marta.optim import (
 from marta.optim.ga import (
     linear_scaling,
     one_point_crossover,
+    polynomial_mutation,
     roulette_select,
+    sbx_crossover,
     scale_fitness,
     sigma_truncation,
 )
@@ -46,10 +49,21 @@ def rastrigin(g: np.ndarray) -> np.ndarray:
     return -(10.0 * g.shape[1] + np.sum(g**2 - 10.0 * np.cos(2.0 * np.pi * g), axis=1))
 
 
+# The GA with Deb's real-valued operators (not the thesis's), and with dedupe.
+GA_SBX = {"crossover": "sbx", "mutation": "polynomial", "p_mutation": 1 / DIM}
+#: Optimizer configurations that the protocol tests cover besides the registry defaults.
+VARIANTS: dict[str, tuple[str, dict[str, object]]] = {
+    "ga-sbx": ("ga", GA_SBX),
+    "ga-sbx-dedupe": ("ga", GA_SBX | {"dedupe": True}),
+    "ga-dedupe": ("ga", {"dedupe": True}),
+}
+
+
 def small(name: str, seed: int = 7, **options: object):
-    """A cheap optimizer for protocol tests."""
+    """A cheap optimizer for protocol tests; ``name`` is a registry name or a VARIANTS key."""
+    name, variant = VARIANTS.get(name, (name, {}))
     defaults: dict[str, object] = {"population": 12, "generations": 50}
-    return make_optimizer(name, LOWER, UPPER, seed, **(defaults | options))
+    return make_optimizer(name, LOWER, UPPER, seed, **(defaults | variant | options))
 
 
 def drive(opt, objective=rastrigin, generations: int = 1) -> list[np.ndarray]:
@@ -146,12 +160,13 @@ def test_ga_defaults_are_the_thesis_values():
 # --- the protocol, for every optimizer ----------------------------------------------------
 
 
-@pytest.mark.parametrize("name", OPTIMIZERS)
+@pytest.mark.parametrize("name", [*OPTIMIZERS, "ga-sbx"])
 @pytest.mark.parametrize(
     ("objective", "ratio"), [(sphere, 0.15), (rastrigin, 0.35)], ids=["sphere", "rastrigin"]
 )
 def test_improves_well_beyond_the_initial_random_best(name, objective, ratio):
-    options = {"population": 50} if name == "ga" else {}
+    name, options = VARIANTS.get(name, (name, {}))
+    options = options | ({"population": 50} if name == "ga" else {})
     opt = make_optimizer(name, LOWER, UPPER, 100, generations=1000, **options)
     initial_best = float(objective(opt.ask()).max())
     result = run_optimizer(opt, objective, max_evaluations=2000)
@@ -171,7 +186,7 @@ def test_asks_are_float64_inside_bounds_with_the_right_sizes(name):
     assert sizes == ([20] + [16] * 5 if name == "ga" else [20] * 6)
 
 
-@pytest.mark.parametrize("name", OPTIMIZERS)
+@pytest.mark.parametrize("name", [*OPTIMIZERS, *VARIANTS])
 def test_same_seed_same_asks_different_seed_different(name):
     a = drive(small(name, seed=5), generations=4)
     b = drive(small(name, seed=5), generations=4)
@@ -180,7 +195,7 @@ def test_same_seed_same_asks_different_seed_different(name):
     assert all(not np.array_equal(x, z) for x, z in zip(a, c, strict=True))
 
 
-@pytest.mark.parametrize("name", OPTIMIZERS)
+@pytest.mark.parametrize("name", [*OPTIMIZERS, *VARIANTS])
 def test_global_numpy_random_state_is_untouched(name):
     before = np.random.get_state()
     drive(small(name), generations=3)
@@ -189,7 +204,7 @@ def test_global_numpy_random_state_is_untouched(name):
     assert before[2:] == after[2:]
 
 
-@pytest.mark.parametrize("name", OPTIMIZERS)
+@pytest.mark.parametrize("name", [*OPTIMIZERS, *VARIANTS])
 def test_ask_is_idempotent_until_tell(name):
     opt = small(name)
     first = opt.ask()
@@ -253,7 +268,7 @@ def test_stop_after_the_generation_budget(name):
 # --- checkpoints --------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", OPTIMIZERS)
+@pytest.mark.parametrize("name", [*OPTIMIZERS, *VARIANTS])
 @pytest.mark.parametrize("k", [0, 1, 4])
 @pytest.mark.parametrize("mid_ask", [False, True], ids=["after-tell", "between-ask-and-tell"])
 def test_state_dict_through_json_continues_bit_identically(name, k, mid_ask):
@@ -527,6 +542,309 @@ def test_ga_genes_always_stay_in_bounds(
         g = ga.ask()
         assert np.all(g >= lower) and np.all(g <= upper)
         ga.tell(g, fit_rng.normal(size=len(g)))
+
+
+def test_ga_thesis_stream_is_unchanged():
+    # Golden values: the thesis GA's asks, from before the real-valued operators existed.
+    # The thesis arms' committed runs rely on this stream; if a numpy upgrade changes it,
+    # say so in docs/RESULTS.md rather than updating the hashes silently.
+    want = {"per_gene": "11287b61868e80d6", "galib": "90483ad359ad6a9b"}
+    for mutation, digest in want.items():
+        opt = make_optimizer("ga", LOWER, UPPER, 100, population=30, mutation=mutation)
+        h = hashlib.sha256()
+        for _ in range(10):
+            g = opt.ask()
+            h.update(g.tobytes())
+            opt.tell(g, g[:, 0])
+        assert h.hexdigest()[:16] == digest, mutation
+
+
+# --- GA: Deb's real-valued operators and dedupe (not the thesis's) ---------------------------
+
+
+def test_ga_new_options_default_to_the_thesis_operators():
+    o = GeneticAlgorithm(TABLE6_LOWER, TABLE6_UPPER, 100).options
+    assert (o["crossover"], o["mutation"], o["dedupe"]) == ("one_point", "per_gene", False)
+    assert (o["eta_c"], o["eta_m"]) == (15.0, 20.0)
+    json.dumps(o)
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [
+        ("crossover", "two_point"),
+        ("crossover", "SBX"),
+        ("eta_c", -1.0),
+        ("eta_c", math.inf),
+        ("eta_c", "15"),
+        ("eta_m", float("nan")),
+        ("eta_m", -0.5),
+        ("mutation", "gauss"),
+        ("dedupe", "yes"),
+        ("dedupe", 1),
+    ],
+)
+def test_bad_real_operator_option_is_named(option, value):
+    with pytest.raises(MartaInputError, match=option) as info:
+        make_optimizer("ga", LOWER, UPPER, 1, **{option: value})
+    assert "\n" not in str(info.value)
+
+
+def _sbx(a, b, lower, upper, eta, seed=0, p_gene=1.0):
+    rng = np.random.default_rng(seed)
+    shape = np.broadcast_shapes(np.shape(a), np.shape(b))
+    cross = rng.random(shape) < p_gene
+    return sbx_crossover(
+        np.broadcast_to(a, shape),
+        np.broadcast_to(b, shape),
+        np.asarray(lower, dtype=float),
+        np.asarray(upper, dtype=float),
+        eta,
+        cross,
+        rng.random(shape),
+        rng.random(shape) < 0.5,
+    )
+
+
+def test_sbx_children_are_symmetric_about_the_parents_mean_far_from_the_bounds():
+    rng = np.random.default_rng(1)
+    a, b = rng.uniform(-1, 1, (2000, 3)), rng.uniform(-1, 1, (2000, 3))
+    c1, c2 = _sbx(a, b, [-1e6] * 3, [1e6] * 3, 15.0)
+    np.testing.assert_allclose(c1 + c2, a + b, rtol=0, atol=1e-12)
+    # Each child takes the lower or the upper value with probability 1/2.
+    first_low = np.mean(c1 < c2)
+    assert stats.binomtest(int(first_low * c1.size), c1.size, 0.5).pvalue > 1e-3
+
+
+@pytest.mark.parametrize("eta", [0.0, 2.0, 15.0])
+def test_sbx_spread_factor_follows_debs_distribution(eta):
+    # beta = |c1 - c2| / |a - b| has CDF 0.5 beta^(eta+1) below 1, 1 - 0.5 beta^-(eta+1)
+    # above (Deb and Agrawal 1995), when the bounds are far away.
+    rng = np.random.default_rng(2)
+    a, b = rng.uniform(-1, 1, 4000), rng.uniform(-1, 1, 4000)
+    c1, c2 = _sbx(a[:, None], b[:, None], [-1e6], [1e6], eta, seed=3)
+    beta = (np.abs(c1 - c2) / np.abs(a - b)[:, None]).ravel()
+    p = eta + 1.0
+
+    def cdf(x):
+        x = np.asarray(x)
+        return np.where(x <= 1.0, 0.5 * x**p, 1.0 - 0.5 * np.maximum(x, 1.0) ** -p)
+
+    assert stats.kstest(beta, cdf).pvalue > 1e-3
+    assert np.mean(beta <= 1.0) == pytest.approx(0.5, abs=0.03)  # contracting half the time
+
+
+def test_sbx_large_eta_keeps_children_close_to_their_parents():
+    rng = np.random.default_rng(4)
+    a, b = rng.uniform(-5, 5, (500, 9)), rng.uniform(-5, 5, (500, 9))
+    lo, hi = np.full(9, -5.12), np.full(9, 5.12)
+    spreads = []
+    for eta in (2.0, 15.0, 1e4):
+        c1, c2 = _sbx(a, b, lo, hi, eta, seed=5)
+        parents = np.stack([np.minimum(a, b), np.maximum(a, b)])
+        nearest = np.min(np.abs(c1[None] - parents), axis=0) / np.abs(a - b)
+        spreads.append(float(np.median(nearest)))
+    assert spreads[0] > spreads[1] > spreads[2]
+    assert spreads[2] < 1e-3
+
+
+def test_sbx_copies_genes_it_does_not_cross_and_equal_parents():
+    a = np.array([[0.1, 0.2, 0.3, 0.4]])
+    b = np.array([[0.9, 0.2, 0.7, 0.5]])
+    cross = np.array([[True, True, False, True]])
+    u, swap = np.full((1, 4), 0.3), np.zeros((1, 4), dtype=bool)
+    c1, c2 = sbx_crossover(a, b, np.zeros(4), np.ones(4), 15.0, cross, u, swap)
+    assert (c1[0, 1], c2[0, 1]) == (0.2, 0.2)  # equal parents: nothing to cross
+    assert (c1[0, 2], c2[0, 2]) == (0.3, 0.7)  # not crossed: copied
+    assert c1[0, 0] < c2[0, 0] and c1[0, 3] < c2[0, 3]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    y=st.lists(st.floats(0.0, 1.0), min_size=2, max_size=2),
+    u=st.floats(0.0, 1.0, exclude_max=True),
+    eta=st.sampled_from([0.0, 1.0, 15.0, 100.0]),
+    low=st.floats(-1e3, 1e3),
+    width=st.floats(1e-3, 1e3),
+)
+def test_sbx_and_polynomial_stay_inside_the_bounds(y, u, eta, low, width):
+    lo, hi = np.array([low]), np.array([low + width])
+    a, b = lo + np.array([[y[0]]]) * width, lo + np.array([[y[1]]]) * width
+    a, b = np.clip(a, lo, hi), np.clip(b, lo, hi)
+    uu = np.array([[u]])
+    for swap in (False, True):
+        c1, c2 = sbx_crossover(a, b, lo, hi, eta, np.array([[True]]), uu, np.array([[swap]]))
+        for c in (c1, c2):
+            assert np.all(np.isfinite(c)) and np.all((c >= lo) & (c <= hi))
+    m = polynomial_mutation(a, lo, hi, eta, np.array([[True]]), uu)
+    assert np.all(np.isfinite(m)) and np.all((m >= lo) & (m <= hi))
+
+
+@pytest.mark.parametrize("eta", [0.0, 20.0])
+def test_polynomial_mutation_follows_debs_distribution_at_the_centre(eta):
+    # From the centre of [0, 1] the step delta = x' - 0.5 has CDF, with p = eta + 1 and
+    # k = 0.5^p: ((1 + t)^p - k) / (2 (1 - k)) for t <= 0, ((2 - k) - (1 - t)^p) / (2 (1 - k))
+    # above; it is symmetric (mean 0) and reaches the bounds exactly.
+    rng = np.random.default_rng(6)
+    n = 20_000
+    x = np.full((n, 1), 0.5)
+    m = polynomial_mutation(
+        x, np.zeros(1), np.ones(1), eta, np.ones((n, 1), bool), rng.random((n, 1))
+    )
+    step = (m - 0.5).ravel()
+    p, k = eta + 1.0, 0.5 ** (eta + 1.0)
+
+    def cdf(t):
+        t = np.clip(np.asarray(t), -0.5, 0.5)
+        return np.where(
+            t <= 0, ((1 + t) ** p - k) / (2 * (1 - k)), ((2 - k) - (1 - t) ** p) / (2 * (1 - k))
+        )
+
+    assert stats.kstest(step, cdf).pvalue > 1e-3
+    assert abs(step.mean()) < 4 * step.std() / math.sqrt(n)
+    np.testing.assert_array_equal(
+        polynomial_mutation(
+            np.full((1, 1), 0.5),
+            np.zeros(1),
+            np.ones(1),
+            eta,
+            np.ones((1, 1), bool),
+            np.zeros((1, 1)),
+        ),
+        [[0.0]],
+    )
+
+
+def test_polynomial_mutation_large_eta_takes_small_steps_and_mask_leaves_genes():
+    rng = np.random.default_rng(7)
+    x = rng.uniform(-5, 5, (1000, 9))
+    lo, hi = np.full(9, -5.12), np.full(9, 5.12)
+    u = rng.random(x.shape)
+    everything = np.ones(x.shape, bool)
+    steps = [
+        np.median(np.abs(polynomial_mutation(x, lo, hi, e, everything, u) - x))
+        for e in (1, 20, 500)
+    ]
+    assert steps[0] > steps[1] > steps[2]
+    assert steps[2] < 0.01 * 10.24
+    mask = rng.random(x.shape) < 0.2
+    m = polynomial_mutation(x, lo, hi, 20.0, mask, u)
+    np.testing.assert_array_equal(m[~mask], x[~mask])
+    assert np.all(m[mask] != x[mask])
+
+
+def test_ga_polynomial_mutation_rate_per_gene():
+    pop = 500
+    ga = GeneticAlgorithm(
+        LOWER,
+        UPPER,
+        21,
+        population=pop,
+        p_crossover=0.0,
+        p_mutation=1 / DIM,
+        mutation="polynomial",
+        initial_population=np.zeros((pop, DIM)),
+    )
+    ga.tell(ga.ask(), np.zeros(pop))
+    mutated = ga.ask() != 0.0
+    assert stats.binomtest(int(mutated.sum()), mutated.size, 1 / DIM).pvalue > 1e-3
+
+
+def test_ga_sbx_crosses_half_the_genes_of_a_crossing_pair():
+    # Distinct parent values, no mutation, every pair crosses: a gene is crossed iff it
+    # differs from both parents (SBX never returns a parent's value exactly).
+    pop_size, dim = 40, 6
+    rng = np.random.default_rng(8)
+    init = rng.uniform(-1, 1, size=(pop_size, dim))
+    ga = GeneticAlgorithm(
+        -np.ones(dim), np.ones(dim), 4, population=pop_size, p_replacement=1.0,
+        p_crossover=1.0, p_mutation=0.0, crossover="sbx", initial_population=init,
+    )  # fmt: skip
+    ga.tell(ga.ask(), rng.random(pop_size))
+    members = ga.population
+    children = ga.ask()
+    inherited = (children[:, None, :] == members[None, :, :]).any(axis=1)
+    # Pairs of one individual with itself never cross; they are rare with 40 members.
+    assert stats.binomtest(int((~inherited).sum()), inherited.size, 0.5).pvalue > 1e-4
+    assert np.all((children >= -1) & (children <= 1))
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    dim=st.integers(1, 6),
+    p_crossover=st.floats(0.0, 1.0),
+    p_mutation=st.floats(0.0, 1.0),
+    dedupe=st.booleans(),
+    seed=st.integers(0, 2**32),
+)
+def test_ga_real_operators_stay_in_bounds(dim, p_crossover, p_mutation, dedupe, seed):
+    lower, upper = np.zeros(dim), np.linspace(1e-3, 10.0, dim)
+    ga = GeneticAlgorithm(
+        lower, upper, seed, population=7, crossover="sbx", mutation="polynomial",
+        p_crossover=p_crossover, p_mutation=p_mutation, dedupe=dedupe,
+    )  # fmt: skip
+    fit_rng = np.random.default_rng(seed)
+    for _ in range(4):
+        g = ga.ask()
+        assert np.all(g >= lower) and np.all(g <= upper)
+        ga.tell(g, fit_rng.normal(size=len(g)))
+
+
+@pytest.mark.parametrize("crossover", ["one_point", "sbx"])
+def test_dedupe_leaves_no_copy_to_evaluate(crossover):
+    # No crossover and no mutation: every child is a copy of its parent. With dedupe each
+    # one differs from every member and every other child in exactly one gene.
+    ga_options = {"population": 20, "p_crossover": 0.0, "p_mutation": 0.0}
+    plain = GeneticAlgorithm(LOWER, UPPER, 5, crossover=crossover, **ga_options)
+    dedup = GeneticAlgorithm(LOWER, UPPER, 5, crossover=crossover, dedupe=True, **ga_options)
+    for ga in (plain, dedup):
+        drive(ga)
+    assert np.array_equal(plain.population, dedup.population)
+    members = dedup.population
+    copies = plain.ask()
+    assert (copies[:, None, :] == members[None]).all(axis=2).any(axis=1).all()
+    children = dedup.ask()
+    assert not (children[:, None, :] == members[None]).all(axis=2).any()
+    assert len({row.tobytes() for row in children}) == len(children)
+    diff = (children[:, None, :] != members[None]).sum(axis=2).min(axis=1)
+    assert np.all(diff == 1)
+
+
+def test_dedupe_changes_only_copies():
+    # With the thesis operators most children are new; dedupe leaves those untouched, so
+    # the two GAs' batches differ only in the rows that copied a member.
+    options = {"population": 30, "p_crossover": 0.5, "p_mutation": 0.05}
+    plain = GeneticAlgorithm(LOWER, UPPER, 9, **options)
+    dedup = GeneticAlgorithm(LOWER, UPPER, 9, dedupe=True, **options)
+    drive(plain)
+    drive(dedup)
+    a, b = plain.ask(), dedup.ask()
+    members = plain.population
+    copy = (a[:, None, :] == members[None]).all(axis=2).any(axis=1)
+    assert copy.any() and not copy.all()
+    np.testing.assert_array_equal(a[~copy], b[~copy])
+    assert np.all((a[copy] != b[copy]).sum(axis=1) == 1)
+
+
+def test_ga_state_without_the_new_options_still_loads():
+    # A checkpoint written before the real-valued operators existed lacks their options;
+    # it was run with the thesis's operators and must continue bit-identically.
+    reference = small("ga", seed=11)
+    expected = drive(reference, generations=5)
+    first = small("ga", seed=11)
+    drive(first, generations=2)
+    state = json.loads(json.dumps(first.state_dict()))
+    for key in ("crossover", "eta_c", "eta_m", "dedupe"):
+        del state["options"][key]
+    resumed = small("ga", seed=11)
+    resumed.load_state_dict(state)
+    for want, got in zip(expected[2:], drive(resumed, generations=3), strict=True):
+        assert want.tobytes() == got.tobytes()
+    assert optimizer_from_state(state).options == resumed.options
+    with pytest.raises(StateMismatchError, match="crossover"):
+        small("ga-sbx", seed=11).load_state_dict(state)
+    with pytest.raises(StateMismatchError, match="dedupe"):
+        small("ga-dedupe", seed=11).load_state_dict(state)
 
 
 # --- CMA-ES specifics ---------------------------------------------------------------------

@@ -241,6 +241,10 @@ class Optimizer(abc.ABC):
     #: Registry key and the ``name`` field of the state dict.
     name: ClassVar[str] = ""
 
+    #: Options added after states of this optimizer were first written, with the value
+    #: that an older state, which lacks the key, was run with; such a state still loads.
+    added_options: ClassVar[Mapping[str, Any]] = {}
+
     def __init__(
         self, lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray, seed: int
     ) -> None:
@@ -421,6 +425,7 @@ class Optimizer(abc.ABC):
         if not isinstance(theirs_opts, Mapping):
             raise StateMismatchError("state has no 'options' mapping")
         mine_opts = self.options
+        theirs_opts = {**self.added_options, **theirs_opts}
         for key in sorted(set(mine_opts) | set(theirs_opts)):
             if key in RESUMABLE_OPTIONS:
                 continue
