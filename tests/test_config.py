@@ -93,3 +93,62 @@ def test_from_dict_names_missing_and_bad_fields():
             TrainConfig.from_dict(bad)
     with pytest.raises(MartaInputError, match="population"):
         TrainConfig.from_dict({**good, "population": "many"})
+
+
+# --- CMA-ES population: pycma's default unless given ------------------------------------
+
+
+def test_cma_population_defaults_to_pycmas_own():
+    import math
+
+    from marta.control.tfs import LOWER
+    from marta.optim import CMAES
+
+    cfg = resolve("EXP-05", optimizer="cma")
+    assert cfg.population == 4 + math.floor(3 * math.log(len(LOWER))) == 10
+    opt = cfg.make_optimizer()
+    assert opt.options["population"] == cfg.population
+    assert CMAES(LOWER, [v + 1.0 for v in LOWER], 1).options["population"] == cfg.population
+
+
+@pytest.mark.parametrize("preset", list(PRESETS))
+def test_a_presets_population_is_the_gas_only(preset):
+    p = PRESETS[preset]
+    cma = resolve("EXP-05", optimizer="cma", preset=preset)
+    assert cma.population == 10
+    # the rest of the preset applies to CMA-ES as well
+    assert (cma.generations, cma.trials, cma.seconds) == (p.generations, p.trials, p.seconds)
+    assert resolve("EXP-05", preset=preset).population == p.population
+
+
+def test_an_explicit_population_wins_for_cma():
+    assert resolve("EXP-05", optimizer="cma", population=100).population == 100
+    assert resolve("EXP-05", optimizer="cma", preset="thesis", population=16).population == 16
+    with pytest.raises(MartaInputError, match="population"):
+        resolve("EXP-05", optimizer="cma", population=1)
+
+
+def test_cma_config_stores_and_reloads_the_resolved_population():
+    cfg = resolve("EXP-05", optimizer="cma", seed=2)
+    d = json.loads(json.dumps(cfg.to_dict()))
+    assert d["population"] == 10
+    assert TrainConfig.from_dict(d) == cfg
+
+
+def test_committed_cma_runs_keep_their_stored_population():
+    """results/cost/cma_s*: population 16 was given explicitly and is read back, unchanged."""
+    raw = json.loads(open("results/cost/cma_s1/config.json").read())
+    cfg = TrainConfig.from_dict(raw)
+    assert cfg.population == raw["population"] == 16
+    assert cfg.make_optimizer().options["population"] == 16
+
+
+def test_ga_options_reach_the_optimizer():
+    opts = {"crossover": "sbx", "mutation": "polynomial", "p_mutation": 1 / 9, "eta_c": 10}
+    cfg = resolve("EXP-05", optimizer_options=opts)
+    o = cfg.make_optimizer().options
+    assert (o["crossover"], o["mutation"], o["p_mutation"], o["eta_c"]) == (
+        "sbx", "polynomial", 1 / 9, 10.0)  # fmt: skip
+    assert cfg.result_hash() != resolve("EXP-05").result_hash()
+    with pytest.raises(MartaInputError, match="crossover"):
+        resolve("EXP-05", optimizer_options={"crossover": "uniform"}).make_optimizer()

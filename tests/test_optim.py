@@ -860,6 +860,14 @@ def test_cma_default_popsize_and_silence(capsys, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []  # no outcmaes/ files
 
 
+@pytest.mark.parametrize("dim", [1, 2, 9, 30])
+def test_cma_default_population_is_pycmas(dim):
+    from marta.optim.cmaes import default_population
+
+    opt = CMAES(np.zeros(dim), np.ones(dim), 1)
+    assert opt.options["population"] == default_population(dim)
+
+
 def test_cma_works_in_normalised_coordinates():
     # Genes of very different ranges are explored in proportion to their width.
     lower, upper = np.array([0.0, -1e-3]), np.array([100.0, 1e-3])

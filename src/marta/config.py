@@ -1,8 +1,9 @@
 """One resolved configuration: registry defaults + preset + overrides -> `TrainConfig`.
 
 `resolve` is the only place where a training's defaults are filled in. Its precedence, from
-weakest to strongest: the budget of the thesis (`DEFAULT_POPULATION`, `DEFAULT_GENERATIONS`),
-the experiment's own trial count, trial length and fitness, a preset (`PRESETS`), then the
+weakest to strongest: the budget of the thesis (`DEFAULT_POPULATION`, `DEFAULT_GENERATIONS`;
+for CMA-ES the population defaults to pycma's own, `cma_default_population`), the
+experiment's own trial count, trial length and fitness, a preset (`PRESETS`), then the
 caller's explicit values. The CLI, the Python API, the scripts and the benchmarks all go
 through it, so `TrainConfig` never has to guess.
 
@@ -34,11 +35,24 @@ DEFAULT_POPULATION = 100
 DEFAULT_GENERATIONS = 80
 #: Seed of a training when none is given.
 DEFAULT_SEED = 100
-OPTIMIZERS: tuple[str, ...] = ("ga", "cma")
+OPTIMIZERS: tuple[str, ...] = ("ga", "cma", "map-elites")
 #: Largest budget a config may ask for (population x generations), against typos.
 MAX_GENERATIONS = 100_000
 MAX_POPULATION = 100_000
 MAX_SEED = 2**63
+
+
+def cma_default_population() -> int:
+    """CMA-ES's population when none is given: pycma's ``4 + floor(3 ln dim)``.
+
+    ``dim`` is the number of genes of the TFS genome (Table 6: 9 genes, so 10). The GA's
+    population of 100 (the thesis's) is ten times that, which slows CMA-ES's adaptation
+    per evaluation (see ``benchmarks/ga_operators.py``).
+    """
+    from marta.control.tfs import LOWER
+    from marta.optim.cmaes import default_population
+
+    return default_population(len(LOWER))
 
 
 @dataclass(frozen=True)
@@ -46,7 +60,9 @@ class Preset:
     """A named training size; None leaves the experiment's (or the default) value.
 
     Attributes:
-        population: Population size.
+        population: Population size of the GA only: CMA-ES ignores it and keeps pycma's
+            default (`cma_default_population`). A population given to `resolve` explicitly
+            applies to either optimizer.
         generations: Generations after the initial population.
         trials: Trials per genome.
         seconds: Trial length [s].
@@ -111,7 +127,7 @@ class TrainConfig:
             perturbation ranges, registry label.
         optimizer: "ga" or "cma".
         fitness: Fitness name (FF1..FF5).
-        population: Population size (GA) or CMA-ES popsize.
+        population: Population size (GA) or CMA-ES popsize, resolved (never None).
         generations: Generations after the initial population.
         trials: Trials per genome.
         seconds: Trial length [s].
@@ -314,7 +330,10 @@ def resolve(
         preset: A `PRESETS` name; its values override the experiment's defaults.
         optimizer: "ga" or "cma".
         fitness: FF1..FF5; default the experiment's.
-        population: Population size; default the preset's, else `DEFAULT_POPULATION`.
+        population: Population size. Default for the GA: the preset's, else
+            `DEFAULT_POPULATION` (100, the thesis's). Default for CMA-ES: pycma's
+            ``4 + floor(3 ln 9) = 10`` (`cma_default_population`), whatever the preset,
+            whose population is the GA's. An explicit value wins for either.
         generations: Generations; default the preset's, else `DEFAULT_GENERATIONS`.
         trials: Trials per genome; default the preset's, else the experiment's.
         seconds: Trial length [s]; default the preset's, else the experiment's.
@@ -340,11 +359,15 @@ def resolve(
             else (from_preset if from_preset is not None else default)
         )
 
+    if optimizer == "cma":
+        pop = population if population is not None else cma_default_population()
+    else:
+        pop = pick(population, p.population, DEFAULT_POPULATION)
     return TrainConfig(
         experiment=exp,
         optimizer=optimizer,
         fitness=fitness_name(fitness or exp.fitness),
-        population=pick(population, p.population, DEFAULT_POPULATION),
+        population=pop,
         generations=pick(generations, p.generations, DEFAULT_GENERATIONS),
         trials=pick(trials, p.trials, exp.trials),
         seconds=float(pick(seconds, p.seconds, exp.seconds)),

@@ -47,6 +47,18 @@ from marta.optim.base import (
 X0_MODES = ("random", "center")
 
 
+def default_population(dim: int) -> int:
+    """The popsize pycma picks for ``dim`` genes, ``4 + floor(3 ln dim)`` (10 for 9 genes).
+
+    Args:
+        dim: Number of genes, >= 1.
+
+    Returns:
+        The popsize ``cma.CMAEvolutionStrategy`` picks when given none.
+    """
+    return 4 + math.floor(3.0 * math.log(dim))
+
+
 class _GeneratorRandn:
     """cma's ``randn(*shape)`` option, drawing from a caller-owned Generator."""
 
@@ -66,7 +78,7 @@ class CMAES(Optimizer):
         upper: Upper bound of each gene.
         seed: Seed of the only random generator.
         population: Samples per generation (cma's ``popsize``, >= 2); None for cma's
-            default ``4 + floor(3 ln dim)``.
+            default ``4 + floor(3 ln dim)`` (:func:`default_population`).
         generations: Generations (ask/tell rounds) before :meth:`stop` says so.
         sigma0: Initial step size in normalised coordinates, in (0, 1] (0.3: about a
             third of every gene's range).
