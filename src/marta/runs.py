@@ -33,6 +33,7 @@ from marta.control.tfs import genome_to_dict
 from marta.errors import MartaInputError
 from marta.evaluation import EvalResult, Evaluator
 from marta.gait import GAIT_FORMAT
+from marta.optim import OPTIMIZERS
 from marta.optim.base import StateMismatchError
 from marta.rundir import (
     BEST,
@@ -287,8 +288,9 @@ class Run:
                 )
             done = _ck_int(ck, "history_rows", ck_file)
         if generations is not None:
-            # GA: generation 0 is the initial population, so n generations mean n + 1 rows.
-            offset = 1 if config.optimizer == "ga" else 0
+            # GA, MAP-Elites: generation 0 is the initial batch, so n generations mean n + 1
+            # rows.
+            offset = 1 if OPTIMIZERS[config.optimizer].initial_generation else 0
             if generations + offset < done:
                 raise MartaInputError(
                     f"--generations = {generations} is fewer than the {done - offset} this run "

@@ -136,7 +136,7 @@ CONFIG: dict[str, Any] = {
     "type": "object",
     "properties": {
         "experiment": EXPERIMENT,
-        "optimizer": {"enum": ["ga", "cma"]},
+        "optimizer": {"enum": ["ga", "cma", "map-elites"]},
         "fitness": {"enum": ["FF1", "FF2", "FF3", "FF4", "FF5"]},
         "population": {"type": "integer", "minimum": 2, "maximum": 100_000},
         "generations": {"type": "integer", "minimum": 1, "maximum": 100_000},

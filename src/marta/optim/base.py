@@ -241,6 +241,9 @@ class Optimizer(abc.ABC):
     #: Registry key and the ``name`` field of the state dict.
     name: ClassVar[str] = ""
 
+    #: Whether the first batch is generation 0 (GA, MAP-Elites: an initial population, so
+    #: a budget of G generations asks G + 1 batches) rather than generation 1 (CMA-ES).
+    initial_generation: ClassVar[bool] = False
     #: Options added after states of this optimizer were first written, with the value
     #: that an older state, which lacks the key, was run with; such a state still loads.
     added_options: ClassVar[Mapping[str, Any]] = {}

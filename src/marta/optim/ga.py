@@ -335,6 +335,7 @@ class GeneticAlgorithm(Optimizer):
     """
 
     name = "ga"
+    initial_generation = True
     # Checkpoints written before the real-valued operators existed ran the thesis's.
     added_options = {"crossover": "one_point", "eta_c": 15.0, "eta_m": 20.0, "dedupe": False}
 
