@@ -44,6 +44,8 @@ from marta.gait import Gait
 
 __all__ = [
     "ACCEPTANCE",
+    "BarResult",
+    "check_bar",
     "DEFAULT_SEED",
     "SUITE",
     "Acceptance",
@@ -648,6 +650,168 @@ def run_suite(
         out_dir=out,
     )
     res.files = _write_outputs(res)
+    res.wall_s = time.perf_counter() - t0
+    return res
+
+
+#: Format of ``bar.json`` (`check_bar`).
+BAR_FORMAT = "marta-bar/1"
+#: The bar's flat-floor test: trial length [s], least mean dx [m], largest |dy| / dx.
+BAR_FLAT_SECONDS, BAR_FLAT_DX_M, BAR_FLAT_DY_RATIO = 35.0, 7.0, 0.15
+
+
+@dataclass
+class BarResult:
+    """`check_bar`'s verdict: every acceptance item and the flat-floor test.
+
+    Attributes:
+        items: One dict per `ACCEPTANCE` item (``item``, ``survival``, ``passed``,
+            ``per_variant``), then the flat floor's (``trials_up``, ``mean_dx_m``, ...).
+        passed: Whether every item passed.
+        settings: Trials, trial length and seed.
+        out_dir: Where bar.json and the scenes were written.
+        wall_s: Wall time [s].
+    """
+
+    items: list[dict[str, Any]]
+    passed: bool
+    settings: dict[str, Any]
+    out_dir: Path
+    wall_s: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """The content of bar.json."""
+        return {
+            "format": BAR_FORMAT,
+            "passed": self.passed,
+            "items_passed": sum(bool(i["passed"]) for i in self.items),
+            "items": self.items,
+            "settings": self.settings,
+        }
+
+    def summary(self) -> str:
+        """One line per item, for the terminal."""
+        lines = []
+        for i in self.items:
+            mark = "pass" if i["passed"] else "FAIL"
+            if "survival" in i:
+                per = i.get("per_variant") or {}
+                detail = ", ".join(f"{k} {v:.0%}" for k, v in per.items()) if len(per) > 1 else ""
+                surv = "-" if i["survival"] is None else f"{i['survival']:.0%}"
+                lines.append(f"  {mark}  {i['item']}: {surv}" + (f" ({detail})" if detail else ""))
+            else:
+                lines.append(
+                    f"  {mark}  {i['item']}: {i['trials_up']}/{i['trials']} up, "
+                    f"dx {i['mean_dx_m']:.2f} m, |dy| {i['mean_abs_dy_m']:.2f} m"
+                )
+        n = sum(bool(i["passed"]) for i in self.items)
+        head = f"bar: {n}/{len(self.items)} items passed" + (" (PASSED)" if self.passed else "")
+        return "\n".join([head, *lines])
+
+
+def check_bar(
+    gait: Gait | str | os.PathLike[str] | None = None,
+    *,
+    out_dir: str | os.PathLike[str],
+    trials: int = DEFAULT_TRIALS,
+    seconds: float = DEFAULT_SECONDS,
+    seed: int = DEFAULT_SEED,
+    workers: int | None = None,
+    progress: bool = True,
+) -> BarResult:
+    """Walk a gait through the acceptance bar only: `ACCEPTANCE`'s cells and the flat floor.
+
+    The bar is the issue's: at least `SURVIVAL_BAR` of `trials` trials of `seconds` up on
+    3 deg slopes in four directions, 5 mm bumps, a 10 N, 0.1 s chest push at 8 s in four
+    directions, 20 ms of latency and an elliptic cone with impratio 10; and on the flat
+    floor, `trials` trials of `BAR_FLAT_SECONDS` all up with mean dx >= `BAR_FLAT_DX_M` and
+    mean |dy| < `BAR_FLAT_DY_RATIO` dx. The same cells as `run_suite`'s (same seeds, same
+    scenes), without the sweeps, so it costs about a tenth of the suite.
+
+    Args:
+        gait: A `Gait`, a gait file or run directory, or None for the shipped gait.
+        out_dir: Output folder (bar.json, scenes/).
+        trials: Trials per item, in [1, 1000].
+        seconds: Trial length of the disturbed items [s]; longer than the push's end.
+        seed: Seed of every item's trials; not one the gait was trained or tested with.
+        workers: Worker processes (default: one per CPU); never changes the result.
+        progress: Show progress on stderr.
+
+    Raises:
+        MartaInputError: bad input, found before any trial runs.
+    """
+    from marta.api import _as_gait
+    from marta.progress import progress as progress_bar
+    from marta.scenes import write_scene
+
+    t0 = time.perf_counter()
+    g = _as_gait(gait)
+    if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= 1000:
+        raise MartaInputError(f"trials = {trials!r} must be an integer in [1, 1000]")
+    seconds = float(seconds)
+    if not PUSH_AT_S + PUSH_DURATION_S < seconds <= 3600:
+        raise MartaInputError(
+            f"seconds = {seconds:g} must be in ({PUSH_AT_S + PUSH_DURATION_S:g}, 3600]: the "
+            "bar's pushes end there"
+        )
+    check_seed("seed", seed)
+    if seed in _training_seeds(g):
+        raise MartaInputError(f"seed = {seed} is one the gait was trained or tested with")
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 4096:
+        raise MartaInputError(f"workers = {workers!r} must be an integer in [1, 4096]")
+    out = check_out_dir(out_dir)
+    ctx = Context(period_s=float(g.genome[0]), seconds=seconds, quick=False)
+    grid: dict[str, list[Cell]] = {}
+    for a in ACCEPTANCE:
+        f = FACTORS[a.factor]
+        for v in a.variants or f.variants:
+            t = f.build(v, a.magnitude, a.phase, ctx)
+            grid.setdefault(a.factor, []).append(
+                Cell(a.factor, v, a.phase, a.magnitude, t, t.seconds or seconds)
+            )
+    flat = Cell("long", "flat floor", 0.0, BAR_FLAT_SECONDS, Trial(), BAR_FLAT_SECONDS)
+    out.mkdir(parents=True, exist_ok=True)
+    for cs in grid.values():
+        for c in cs:
+            path = _scene_path(out, c.trial)
+            if c.trial.scene is not None and path is not None and not path.exists():
+                write_scene(c.trial.scene[1](), path)
+    cells = [c for cs in grid.values() for c in cs] + [flat]
+    bar = progress_bar(len(cells), desc="bar", unit="cell", quiet=not progress)
+    with bar, _Runner(min(workers, len(cells)), lambda c: _task(c, g, trials, seed, out), bar) as r:
+        r.batch(cells)
+    items = _acceptance(grid)
+    assert flat.result is not None
+    rows = flat.result["trials"]
+    up = sum(not t["fell"] for t in rows)
+    dx = sum(t["dx_m"] for t in rows) / len(rows)
+    ady = sum(abs(t["dy_m"]) for t in rows) / len(rows)
+    items.append(
+        {
+            "item": f"flat floor {BAR_FLAT_SECONDS:g} s: all up, dx >= {BAR_FLAT_DX_M:g} m, "
+            f"|dy| < {BAR_FLAT_DY_RATIO:g} dx",
+            "trials_up": up,
+            "trials": len(rows),
+            "mean_dx_m": dx,
+            "mean_abs_dy_m": ady,
+            "passed": up == len(rows) and dx >= BAR_FLAT_DX_M and ady < BAR_FLAT_DY_RATIO * dx,
+        }
+    )
+    res = BarResult(
+        items=items,
+        passed=all(bool(i["passed"]) for i in items),
+        settings={
+            "trials": trials,
+            "seconds": seconds,
+            "flat_seconds": BAR_FLAT_SECONDS,
+            "seed": seed,
+            "survival_bar": SURVIVAL_BAR,
+            "gait": {"label": g.label, "source": g.source, "genome": [float(x) for x in g.genome]},
+        },
+        out_dir=out,
+    )
+    atomic_write_json(out / "bar.json", res.to_dict())
     res.wall_s = time.perf_counter() - t0
     return res
 
