@@ -38,16 +38,24 @@ _OTHER = {
     "TrainConfig": "marta.config",
     "resolve": "marta.config",
     "MartaInputError": "marta.errors",
+    "Recipe": "marta.recipes",
+    "RecipeResult": "marta.recipes",
+    "train_recipe": "marta.recipes",
+    "resume_recipe": "marta.recipes",
+    "check_bar": "marta.robustness",
 }
 __all__ = [
     "Gait",
     "MartaInputError",
     "Push",
+    "Recipe",
+    "RecipeResult",
     "StandResult",
     "TrainConfig",
     "TrainResult",
     "WalkResult",
     "__version__",
+    "check_bar",
     "compare",
     "experiments",
     "info",
@@ -55,9 +63,11 @@ __all__ = [
     "report",
     "resolve",
     "resume",
+    "resume_recipe",
     "save_gait",
     "stand",
     "train",
+    "train_recipe",
     "walk",
 ]
 
@@ -81,6 +91,8 @@ if TYPE_CHECKING:
     from marta.config import TrainConfig, resolve
     from marta.errors import MartaInputError
     from marta.gait import Gait
+    from marta.recipes import Recipe, RecipeResult, resume_recipe, train_recipe
+    from marta.robustness import check_bar
 
 
 def __getattr__(name: str) -> Any:

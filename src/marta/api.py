@@ -642,6 +642,7 @@ def train(
     gains: str | os.PathLike[str] | Mapping[str, Any] | None = None,
     init_genome: Gait | str | os.PathLike[str] | Sequence[float] | None = None,
     sigma0: float | None = None,
+    options: Mapping[str, Any] | None = None,
     backend: str = "process",
     workers: int | None = None,
     ray_address: str | None = None,
@@ -665,6 +666,8 @@ def train(
         gains: Waist gains (file or mapping), recorded in the run's experiment.
         init_genome: Start from this genome (CMA-ES: the mean; GA: one member).
         sigma0: CMA-ES initial step in bound-normalised units.
+        options: Other optimizer options, e.g. ``{"crossover": "sbx", "mutation":
+            "polynomial"}`` for the GA (see each optimizer's class); recorded in config.json.
         backend: "serial", "process" or "ray" (does not change the result).
         workers: Workers (does not change the result).
         ray_address: An existing Ray cluster.
@@ -678,7 +681,7 @@ def train(
     from marta.runs import Run
 
     execution = Execution(backend, workers, ray_address)
-    options = _init_options(optimizer, init_genome, sigma0)
+    options = {**dict(options or {}), **_init_options(optimizer, init_genome, sigma0)}
     cfg = resolve(
         experiment,
         preset=preset,
@@ -735,7 +738,7 @@ def resume(
     The backend and workers are the caller's (the run's recorded ones are never dialled).
 
     Args:
-        path: The run directory.
+        path: The run directory (a recipe's: `marta.resume_recipe`).
         generations: Extend (or set) the budget; not below what is already done.
         backend: "serial", "process" or "ray".
         workers: Workers.
@@ -748,6 +751,10 @@ def resume(
     """
     from marta.runs import Run
 
+    if (Path(path) / "recipe.json").is_file():
+        raise MartaInputError(
+            f"{path} is a recipe directory: marta.resume_recipe({str(path)!r}) continues it"
+        )
     execution = Execution(backend, workers, ray_address)
     run = Run.open(path, generations=generations)
     return _run_training(run, execution, progress, say or _quiet)
@@ -769,6 +776,12 @@ def report(
     """
     from marta.reporting.build import build_report
 
+    if (Path(path) / "recipe.json").is_file():
+        from marta.reporting.recipe import write_recipe_report
+
+        if seconds is not None:
+            raise MartaInputError("--seconds: a recipe's report replays its last stage's length")
+        return write_recipe_report(Path(path), video=video)
     return build_report(Path(path), video=video, seconds=seconds)
 
 

@@ -189,8 +189,22 @@ def cmd_scene(args: argparse.Namespace) -> int:
 
 def cmd_robustness(args: argparse.Namespace) -> int:
     """Walk a gait through the standard robustness suite (survival against magnitude)."""
-    from marta.robustness import run_suite
+    from marta.robustness import DEFAULT_SECONDS, DEFAULT_TRIALS, check_bar, run_suite
 
+    if args.bar:
+        if args.quick or args.factors is not None:
+            raise MartaInputError("--bar runs the acceptance bar only: drop --quick/--factors")
+        bar = check_bar(
+            _gait(args.gait),
+            out_dir=args.out,
+            trials=DEFAULT_TRIALS if args.trials is None else args.trials,
+            seconds=DEFAULT_SECONDS if args.seconds is None else args.seconds,
+            seed=args.seed,
+            workers=args.workers,
+            progress=not args.json,
+        )
+        _out(args, bar, bar.summary() + f"\n{bar.wall_s:.0f} s -> {bar.out_dir / 'bar.json'}")
+        return 0 if bar.passed else 1
     res = run_suite(
         _gait(args.gait),
         out_dir=args.out,
@@ -236,12 +250,73 @@ def cmd_experiments(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     """Learn a gait with the GA or CMA-ES into a run directory."""
     from marta.api import train
+    from marta.recipes import train_recipe
 
+    if args.recipe is not None:
+        given = [
+            flag
+            for flag, value in (
+                ("--experiment", args.experiment),
+                ("--optimizer", args.optimizer),
+                ("--fitness", args.fitness),
+                ("--preset", args.preset),
+                ("--population", args.population),
+                ("--generations", args.generations),
+                ("--trials", args.trials),
+                ("--seconds", args.seconds),
+                ("--gains", args.gains),
+                ("--init-genome", args.init_genome),
+                ("--sigma0", args.sigma0),
+                ("--crossover", args.crossover),
+                ("--mutation", args.mutation),
+                ("--p-mutation", args.p_mutation),
+                ("--eta-c", args.eta_c),
+                ("--eta-m", args.eta_m),
+                ("--dedupe", True if args.dedupe else None),
+            )
+            if value is not None
+        ]
+        if given:
+            raise MartaInputError(
+                f"--recipe sets every stage's training; drop {', '.join(given)} "
+                "(marta train --recipe NAME --seed S --out DIR)"
+            )
+        rec = train_recipe(
+            args.recipe,
+            args.out,
+            seed=args.seed,
+            backend=args.backend,
+            workers=args.workers,
+            ray_address=args.ray_address,
+            force=args.force,
+            progress=not args.quiet,
+        )
+        _out(args, rec, rec.summary())
+        return 0
+    if args.experiment is None:
+        raise MartaInputError("train: give --experiment NAME (or --recipe NAME)")
+    # Only the flags given become options: a default written out would change the run's hash.
+    options = {
+        key: value
+        for key, value in (
+            ("crossover", args.crossover),
+            ("mutation", args.mutation),
+            ("p_mutation", args.p_mutation),
+            ("eta_c", args.eta_c),
+            ("eta_m", args.eta_m),
+            ("dedupe", True if args.dedupe else None),
+        )
+        if value is not None
+    }
+    if options and (args.optimizer or "ga") != "ga":
+        raise MartaInputError(
+            f"--{next(iter(options)).replace('_', '-')} applies to --optimizer ga only"
+        )
     res = train(
         args.experiment,
         args.out,
         preset=args.preset,
-        optimizer=args.optimizer,
+        optimizer=args.optimizer or "ga",
         fitness=args.fitness,
         population=args.population,
         generations=args.generations,
@@ -251,6 +326,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         gains=args.gains,
         init_genome=args.init_genome,
         sigma0=args.sigma0,
+        options=options,
         backend=args.backend,
         workers=args.workers,
         ray_address=args.ray_address,
@@ -264,7 +340,20 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_resume(args: argparse.Namespace) -> int:
     """Continue a run to exactly the result of an uninterrupted one."""
     from marta.api import resume
+    from marta.recipes import is_recipe_dir, resume_recipe
 
+    if is_recipe_dir(args.dir):
+        if args.generations is not None:
+            raise MartaInputError(f"{args.dir} is a recipe: its stages fix their generations")
+        rec = resume_recipe(
+            args.dir,
+            backend=args.backend,
+            workers=args.workers,
+            ray_address=args.ray_address,
+            progress=not args.quiet,
+        )
+        _out(args, rec, rec.summary())
+        return 0
     res = resume(
         args.dir,
         generations=args.generations,
@@ -553,8 +642,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=_seed, default=robustness.DEFAULT_SEED,
                    help="seed of every cell's trials")  # fmt: skip
     s.add_argument("--quick", action="store_true", help="a tiny subset (what CI runs)")
-    s.add_argument("--factors", default=",".join(robustness.FACTORS),
-                   help="comma-separated factors to run")  # fmt: skip
+    s.add_argument(
+        "--factors",
+        default=None,
+        help=f"comma-separated factors to run (default: {','.join(robustness.FACTORS)})",
+    )
+    s.add_argument("--bar", action="store_true",
+                   help="only the acceptance bar (its cells and the 35 s flat floor); "
+                   "exit 1 when the gait misses it")  # fmt: skip
     s.add_argument(
         "--workers",
         type=_number(int, "--workers", 1, 4096),
@@ -589,14 +684,24 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--quiet", action="store_true", help="no progress on stderr")
         json_flag(sp)  # fmt: skip
 
-    s = cmd("train", "learn a gait (GA or CMA-ES) into a run directory")
+    from marta.recipes import RECIPES
+
+    s = cmd("train", "learn a gait (GA, CMA-ES, MAP-Elites, or a staged recipe) into a directory")
     s.add_argument(
         "--experiment",
-        required=True,
+        default=None,
         choices=tuple(EXPERIMENTS),
-        help="the arm (see marta experiments)",
+        help="the arm (see marta experiments); required unless --recipe",
     )
-    s.add_argument("--optimizer", choices=OPTIMIZERS, default="ga", help="search method")
+    s.add_argument(
+        "--recipe",
+        default=None,
+        choices=tuple(RECIPES),
+        help="staged training from a random population: "
+        + "; ".join(f"{k}: {v.description}" for k, v in RECIPES.items()),
+    )
+    s.add_argument("--optimizer", choices=OPTIMIZERS, default=None,
+                   help="search method (default ga)")  # fmt: skip
     s.add_argument(
         "--fitness",
         choices=tuple(FITNESS),
@@ -613,7 +718,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument(
         "--population",
         type=_number(int, "--population", 2, 100000),
-        help="population size (default: the preset's, else 100)",
+        help="population size (GA: the preset's, else 100; CMA-ES: pycma's 4 + 3 ln 9 = 10)",
     )
     s.add_argument(
         "--generations",
@@ -639,12 +744,47 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="CMA-ES initial step, bound-normalised (default 0.3; 0.05 with --init-genome)",
     )
-    s.add_argument("--out", required=True, help="the run directory")
+    from marta.optim.ga import CROSSOVERS, MUTATIONS
+
+    s.add_argument(
+        "--crossover",
+        choices=CROSSOVERS,
+        default=None,
+        help="GA crossover (default one_point, the thesis's; sbx: Deb's SBX)",
+    )
+    s.add_argument(
+        "--mutation",
+        choices=MUTATIONS,
+        default=None,
+        help="GA mutation (default per_gene; polynomial: Deb's)",
+    )
+    s.add_argument(
+        "--p-mutation",
+        type=_number(float, "--p-mutation", 0.0, 1.0),
+        default=None,
+        help="GA mutation probability per gene (default 0.3, the thesis's)",
+    )
+    s.add_argument(
+        "--eta-c",
+        type=_number(float, "--eta-c", 0.0, 1000.0),
+        default=None,
+        help="SBX distribution index (default 15)",
+    )
+    s.add_argument(
+        "--eta-m",
+        type=_number(float, "--eta-m", 0.0, 1000.0),
+        default=None,
+        help="polynomial mutation distribution index (default 20)",
+    )
+    s.add_argument(
+        "--dedupe", action="store_true", help="GA: re-mutate children that copy a population member"
+    )
+    s.add_argument("--out", required=True, help="the run (or recipe) directory")
     s.add_argument(
         "--force",
         action="store_true",
         help="replace --out if it is a marta run (never any other directory)",
-    )
+    )  # fmt: skip
     exec_args(s)  # fmt: skip
     s.set_defaults(fn=cmd_train)
 

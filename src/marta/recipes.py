@@ -1,0 +1,839 @@
+"""Training recipes: staged runs from a random population to a robust walker, one command.
+
+A `Recipe` is data: an ordered tuple of `Stage`s. The first stage starts from a population
+drawn uniformly at random in the genome's bounds (Table 6), never from a given genome;
+every later stage starts from the previous stage's *pick*. A stage is an ordinary training
+run (`marta.runs.Run`, with its own config.json, checkpoint and history) in
+``DIR/stages/NN-name/``, followed, if the stage asks for it, by a re-test of its fittest
+distinct genomes on fresh trials against the winner's curse (``selection.json``): the pick
+is the one that stays up in the most fresh trials, then the fittest. The recipe ends with
+`marta.robustness.check_bar` on its final pick (``DIR/bar/bar.json``) where the recipe says
+so, and writes ``DIR/best.json``, a self-describing gait file.
+
+    marta train --recipe robust --seed 1 --out runs/r1     # every stage, then the bar
+    marta resume runs/r1                                   # continues at any point
+
+Determinism: each stage's seed, and its selection's seed, derive from the recipe's seed
+and the stage's index (`stage_seed`), so a recipe's result is a function of (recipe,
+seed) only, whatever the backend, the worker count or where it was interrupted.
+
+Files of a recipe directory (`RECIPE_FILES`): ``recipe.json`` (the recipe, its seed and
+how the first population is drawn; written once), ``status.json``, ``stages/``,
+``best.json``, ``bar/``, and what `marta report` adds (``report.html``, ``figures/``,
+``best.mp4``, ``best_trial.npz``).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from marta.atomic import atomic_write_json
+from marta.config import TrainConfig, check_seed, resolve, versions
+from marta.errors import MartaInputError
+from marta.gait import GAIT_FORMAT
+from marta.rundir import (
+    BEST,
+    CONFIG,
+    EVALUATIONS,
+    REPORT_FILES,
+    RUN_FILES,
+    STATUS,
+    read_json_object,
+)
+from marta.runs import LOCK
+
+#: Format of ``recipe.json``.
+RECIPE_FORMAT = "marta-recipe/1"
+RECIPE = "recipe.json"
+STAGES = "stages"
+SELECTION = "selection.json"
+BAR_DIR = "bar"
+#: Everything a recipe directory may hold (``--force`` replaces nothing else).
+RECIPE_FILES: tuple[str, ...] = (RECIPE, STATUS, STAGES, BEST, BAR_DIR, *REPORT_FILES)
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of a recipe: a training run, then optionally a re-test of its best.
+
+    Attributes:
+        name: Short name (its directory is ``NN-name``).
+        description: One line for reports.
+        experiment: Registry name of the experiment it trains (controller, disturbances).
+        optimizer: "ga", "cma" or "map-elites".
+        generations: Generations after the initial one.
+        trials: Trials per genome.
+        seconds: Trial length [s].
+        population: Population (GA, MAP-Elites batch) or popsize (CMA-ES); None for the
+            optimizer's default (`marta.config.resolve`).
+        fitness: FF1..FF5; None for the experiment's.
+        sigma0: CMA-ES step from the previous pick, in bound-normalised units.
+        options: Other optimizer options (e.g. ``{"crossover": "sbx"}``).
+        select_top: Re-test this many of the stage's fittest distinct genomes (0: the
+            pick is the stage's best.json).
+        select_trials: Fresh trials per re-tested genome.
+        select_seconds: Their length [s]; None for the stage's.
+    """
+
+    name: str
+    description: str
+    experiment: str
+    optimizer: str
+    generations: int
+    trials: int
+    seconds: float
+    population: int | None = None
+    fitness: str | None = None
+    sigma0: float | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)
+    select_top: int = 0
+    select_trials: int = 10
+    select_seconds: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (recipe.json)."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "experiment": self.experiment,
+            "optimizer": self.optimizer,
+            "generations": self.generations,
+            "trials": self.trials,
+            "seconds": self.seconds,
+            "population": self.population,
+            "fitness": self.fitness,
+            "sigma0": self.sigma0,
+            "options": dict(self.options),
+            "select_top": self.select_top,
+            "select_trials": self.select_trials,
+            "select_seconds": self.select_seconds,
+        }
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """A named sequence of stages.
+
+    Attributes:
+        name: Registry name (``--recipe``).
+        description: One line for help texts.
+        stages: The stages, in order; the first starts from a random population.
+        bar: Check the final pick against `marta.robustness.check_bar`.
+        bar_trials: Trials per bar item.
+    """
+
+    name: str
+    description: str
+    stages: tuple[Stage, ...]
+    bar: bool = True
+    bar_trials: int = 10
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (recipe.json)."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "stages": [s.to_dict() for s in self.stages],
+            "bar": self.bar,
+            "bar_trials": self.bar_trials,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Recipe:
+        """Inverse of `to_dict`.
+
+        Raises:
+            MartaInputError: a missing or wrongly typed field.
+        """
+        try:
+            stages = tuple(
+                Stage(**{**s, "options": dict(s.get("options") or {})}) for s in d["stages"]
+            )
+            return cls(d["name"], d["description"], stages, bool(d["bar"]), int(d["bar_trials"]))
+        except (KeyError, TypeError, ValueError) as e:
+            raise MartaInputError(f"recipe: malformed ({e!r})") from None
+
+    def scaled(self, factor: float) -> Recipe:
+        """The same recipe with every stage's generations scaled (at least 1): for tests."""
+        return replace(
+            self,
+            stages=tuple(
+                replace(s, generations=max(1, round(s.generations * factor))) for s in self.stages
+            ),
+        )
+
+
+RECIPES: dict[str, Recipe] = {
+    "robust": Recipe(
+        "robust",
+        "random population -> MAP-Elites over (T, A_plvP) -> CMA-ES walks -> CMA-ES under "
+        "disturbances -> the bar",
+        (
+            Stage(
+                "explore",
+                "MAP-Elites from a uniformly random batch: keeps short-period, small-amplitude "
+                "gaits alive beside the standers",
+                "ROBUST-B",
+                "map-elites",
+                generations=60,
+                trials=2,
+                seconds=20.0,
+                population=40,
+                select_top=12,
+                select_trials=6,
+            ),
+            Stage(
+                "walk",
+                "CMA-ES from the explore pick: longer trials under ROBUST's randomisation",
+                "ROBUST-B",
+                "cma",
+                generations=40,
+                trials=3,
+                seconds=20.0,
+                sigma0=0.05,
+                select_top=10,
+                select_trials=10,
+            ),
+            Stage(
+                "robust",
+                "CMA-ES from the walk pick under ROBUST-D's slopes, bumps, pushes and latency",
+                "ROBUST-D",
+                "cma",
+                generations=20,
+                trials=11,
+                seconds=20.0,
+                sigma0=0.02,
+                select_top=8,
+                select_trials=11,
+            ),
+        ),
+    ),
+    "quick": Recipe(
+        "quick",
+        "a demo-sized recipe (a few minutes on 2 cores): MAP-Elites from random, one CMA-ES "
+        "refinement, no bar",
+        (
+            Stage(
+                "explore",
+                "MAP-Elites from a uniformly random batch",
+                "ROBUST-B",
+                "map-elites",
+                generations=14,
+                trials=1,
+                seconds=20.0,
+                population=32,
+                select_top=6,
+                select_trials=3,
+            ),
+            Stage(
+                "walk",
+                "CMA-ES from the explore pick",
+                "ROBUST-B",
+                "cma",
+                generations=8,
+                trials=2,
+                seconds=20.0,
+                sigma0=0.05,
+            ),
+        ),
+        bar=False,
+    ),
+}
+
+
+def get_recipe(name: str) -> Recipe:
+    """A registered recipe.
+
+    Raises:
+        MartaInputError: unknown name (the allowed ones are listed).
+    """
+    if name not in RECIPES:
+        raise MartaInputError(f"recipe = {name!r}; allowed: {', '.join(RECIPES)}")
+    return RECIPES[name]
+
+
+def stage_seed(seed: int, index: int, purpose: int = 0) -> int:
+    """The seed of stage `index` (purpose 0: training, 1: selection) of a recipe seed.
+
+    Drawn from `numpy.random.SeedSequence` over (seed, index, purpose): independent streams,
+    in [0, 2**63).
+    """
+    state = np.random.SeedSequence([seed, index, purpose]).generate_state(2, np.uint32)
+    return int((int(state[0]) << 31) ^ int(state[1])) & (2**63 - 1)
+
+
+def stage_dir(root: Path, index: int, stage: Stage) -> Path:
+    """``DIR/stages/NN-name`` (NN from 01)."""
+    return root / STAGES / f"{index + 1:02d}-{stage.name}"
+
+
+def stage_config(stage: Stage, seed: int, pick: Sequence[float] | None) -> TrainConfig:
+    """The resolved configuration of a stage, started from `pick` (None: at random).
+
+    Raises:
+        MartaInputError: a stage that needs a start has none, or bad stage values.
+    """
+    options = dict(stage.options)
+    if pick is not None:
+        genome = [float(v) for v in pick]
+        if stage.optimizer == "cma":
+            options |= {"x0": genome, "sigma0": stage.sigma0 if stage.sigma0 else 0.05}
+        elif stage.optimizer == "ga":
+            options |= {"initial_population": [genome]}
+        else:
+            raise MartaInputError(f"stage {stage.name}: {stage.optimizer} cannot start from a pick")
+    elif stage.sigma0 is not None:
+        options |= {"sigma0": stage.sigma0}
+    return resolve(
+        stage.experiment,
+        optimizer=stage.optimizer,
+        fitness=stage.fitness,
+        population=stage.population,
+        generations=stage.generations,
+        trials=stage.trials,
+        seconds=stage.seconds,
+        seed=seed,
+        optimizer_options=options,
+    )
+
+
+def start_record(recipe: Recipe, seed: int) -> dict[str, Any]:
+    """How the first population is drawn (recipe.json and the first stage's config.json)."""
+    from marta.control.tfs import GENE_NAMES, LOWER, UPPER
+
+    first = recipe.stages[0]
+    return {
+        "kind": "uniform random",
+        "optimizer": first.optimizer,
+        "seed": stage_seed(seed, 0),
+        "bounds": {
+            n: [float(lo), float(hi)] for n, lo, hi in zip(GENE_NAMES, LOWER, UPPER, strict=True)
+        },
+        "note": "drawn by the optimizer from its seed, uniformly within every gene's "
+        "bounds (Table 6); no genome is given (no --init-genome)",
+    }
+
+
+# ------------------------------------------------------------------ the directory
+def is_recipe_dir(path: str | os.PathLike[str]) -> bool:
+    """Whether `path` holds a recipe.json."""
+    return (Path(path) / RECIPE).is_file()
+
+
+def check_replaceable_recipe(path: Path) -> None:
+    """Refuse `--force` on anything but a recipe directory (as `runs.check_replaceable`).
+
+    Raises:
+        MartaInputError: not a recipe directory, or it holds other files.
+    """
+    from marta.runs import _is_own_temp
+
+    real = path.resolve()
+    cwd = Path.cwd().resolve()
+    if real == cwd or real in cwd.parents or real == Path.home().resolve() or real == Path("/"):
+        raise MartaInputError(
+            f"--force refuses to delete {path}: it is the working directory, one of its "
+            "parents, the home directory or the root; choose a run directory"
+        )
+    allowed = set(RECIPE_FILES) | {LOCK}
+    foreign = sorted(n for n in os.listdir(path) if n not in allowed and not _is_own_temp(n))
+    doc = read_json_object(path / RECIPE, required=False) if is_recipe_dir(path) else {}
+    if foreign or doc.get("format") != RECIPE_FORMAT:
+        what = f"it holds {', '.join(foreign[:3])}" if foreign else "it has no recipe.json"
+        raise MartaInputError(
+            f"--force refuses to delete {path}: it is not a marta recipe directory ({what}); "
+            "choose another --out"
+        )
+    stages = path / STAGES
+    if stages.is_dir():
+        run_names = set(RUN_FILES) | set(REPORT_FILES) | {LOCK, SELECTION}
+        for d in sorted(stages.iterdir()):
+            bad = (
+                [d.name]
+                if d.is_symlink() or not d.is_dir()
+                else [n for n in os.listdir(d) if n not in run_names and not _is_own_temp(n)]
+            )
+            if bad:
+                raise MartaInputError(
+                    f"--force refuses to delete {path}: {d} holds {', '.join(sorted(bad)[:3])}, "
+                    "which a recipe does not write; choose another --out"
+                )
+
+
+@dataclass
+class StageOutcome:
+    """What one finished stage left: its pick and figures (for status, report and API).
+
+    Attributes:
+        index: 0-based stage index.
+        name: Stage name.
+        path: Its run directory.
+        pick: The genome the next stage starts from.
+        source: "best.json" or "selection.json".
+        evaluations: Genomes it evaluated (training and selection).
+        wall_seconds: Its wall time [s] (training and selection).
+        best_fitness: Its run's best training fitness.
+        retest: The pick's re-test figures (trials up, of, mean dx [m]), if any.
+    """
+
+    index: int
+    name: str
+    path: Path
+    pick: list[float]
+    source: str
+    evaluations: int
+    wall_seconds: float
+    best_fitness: float
+    retest: dict[str, Any] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form."""
+        return {
+            "index": self.index,
+            "name": self.name,
+            "path": str(self.path),
+            "pick": self.pick,
+            "source": self.source,
+            "evaluations": self.evaluations,
+            "wall_seconds": self.wall_seconds,
+            "best_fitness": self.best_fitness,
+            "retest": self.retest,
+        }
+
+
+@dataclass
+class RecipeResult:
+    """What `run_recipe` returns.
+
+    Attributes:
+        path: The recipe directory.
+        recipe: The recipe.
+        seed: Its seed.
+        stages: One outcome per stage.
+        best: The content of best.json.
+        bar: bar.json's content, if checked.
+        wall_seconds: Wall time of this call [s].
+    """
+
+    path: Path
+    recipe: Recipe
+    seed: int
+    stages: list[StageOutcome]
+    best: dict[str, Any]
+    bar: dict[str, Any] | None
+    wall_seconds: float
+
+    @property
+    def evaluations(self) -> int:
+        """Genomes evaluated over every stage (training and selection)."""
+        return sum(s.evaluations for s in self.stages)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (``marta train --recipe --json``)."""
+        return {
+            "path": str(self.path),
+            "recipe": self.recipe.name,
+            "seed": self.seed,
+            "evaluations": self.evaluations,
+            "stages": [s.to_dict() for s in self.stages],
+            "best": self.best,
+            "bar": self.bar,
+            "wall_seconds": self.wall_seconds,
+        }
+
+    def summary(self) -> str:
+        """A few lines for the terminal."""
+        lines = [f"recipe {self.recipe.name}, seed {self.seed} -> {self.path}"]
+        for s in self.stages:
+            rt = s.retest
+            extra = (
+                f", pick re-tested {rt['trials_up']}/{rt['trials']} up, dx {rt['mean_dx_m']:.2f} m"
+                if rt
+                else ""
+            )
+            lines.append(
+                f"  {s.index + 1}. {s.name}: {s.evaluations} evaluations, "
+                f"{s.wall_seconds:.0f} s, best fitness {s.best_fitness:.1f}{extra}"
+            )
+        if self.bar is not None:
+            lines.append(
+                f"  bar: {self.bar['items_passed']}/{len(self.bar['items'])} items"
+                + (" (PASSED)" if self.bar["passed"] else "")
+            )
+        lines.append(f"  best gait: {self.path / BEST}")
+        return "\n".join(lines)
+
+
+Say = Callable[[str], None]
+
+
+def _selection(
+    stage: Stage,
+    index: int,
+    seed: int,
+    run_path: Path,
+    cfg: TrainConfig,
+    execution: Any,
+    say: Say,
+) -> dict[str, Any]:
+    """Re-test the stage's `select_top` fittest distinct genomes on the same fresh trials."""
+    from marta.control.tfs import GENE_NAMES
+    from marta.evaluation import EvalSpec, make_evaluator
+
+    with (run_path / EVALUATIONS).open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+    rows.sort(key=lambda r: (-float(r["fitness"]), int(r["genome_id"])))
+    cands: list[dict[str, Any]] = []
+    seen: set[tuple[float, ...]] = set()
+    for r in rows:
+        g = tuple(float(r[n]) for n in GENE_NAMES)
+        if g not in seen:
+            seen.add(g)
+            cands.append({"genome_id": int(r["genome_id"]), "fitness": float(r["fitness"]), "g": g})
+        if len(cands) == stage.select_top:
+            break
+    sel_seed = stage_seed(seed, index, 1)
+    seconds = stage.select_seconds or cfg.seconds
+    spec = EvalSpec.make(cfg.experiment, cfg.fitness, stage.select_trials, seconds, sel_seed)
+    say(
+        f"stage {index + 1} ({stage.name}): re-testing its {len(cands)} fittest genomes on "
+        f"{stage.select_trials} fresh {seconds:g} s trials"
+    )
+    t0 = time.perf_counter()
+    with make_evaluator(spec, execution.backend, execution.workers, execution.ray_address) as ev:
+        # Genome id 0 for all: every candidate meets the same trials (common random numbers).
+        results = ev.evaluate([0] * len(cands), np.array([c["g"] for c in cands]))
+    ranking = []
+    for c, res in zip(cands, results, strict=True):
+        ok = res.status == "ok"
+        ranking.append(
+            {
+                "genome_id": c["genome_id"],
+                "genome": dict(zip(GENE_NAMES, c["g"], strict=True)),
+                "training_fitness": c["fitness"],
+                "selection_fitness": float(res.fitness) if ok else None,
+                "trials_up": sum(not t["fell"] for t in res.trials) if ok else 0,
+                "trials": stage.select_trials,
+                "mean_dx_m": float(np.mean([t["dx_m"] for t in res.trials])) if ok else 0.0,
+                "mean_time_s": float(np.mean([t["time_s"] for t in res.trials])) if ok else 0.0,
+                "status": res.status,
+            }
+        )
+    ranking.sort(
+        key=lambda t: (
+            -t["trials_up"],
+            -(t["selection_fitness"] if t["selection_fitness"] is not None else -np.inf),
+            t["genome_id"],
+        )
+    )
+    return {
+        "seed": sel_seed,
+        "trials": stage.select_trials,
+        "seconds": seconds,
+        "evaluations": len(cands),
+        "wall_seconds": time.perf_counter() - t0,
+        "ranking": ranking,
+    }
+
+
+def _write_status(root: Path, state: str, stage: int) -> None:
+    atomic_write_json(root / STATUS, {"state": state, "stage": stage, "pid": os.getpid()})
+
+
+def _outcome(index: int, stage: Stage, path: Path) -> StageOutcome:
+    from marta.control.tfs import GENE_NAMES
+    from marta.rundir import RunDir
+
+    run = RunDir.read(path)
+    evals = int(run.n_evaluations or 0)
+    walls = run.history.get("wall_seconds")
+    wall = float(walls[-1]) if walls is not None and len(walls) else 0.0
+    best_fit = float(run.best.get("fitness", float("nan")))
+    sel_file = path / SELECTION
+    if stage.select_top > 0 and sel_file.is_file():
+        sel = read_json_object(sel_file)
+        top = sel["ranking"][0]
+        return StageOutcome(
+            index,
+            stage.name,
+            path,
+            [float(top["genome"][n]) for n in GENE_NAMES],
+            SELECTION,
+            evals + int(sel["evaluations"]),
+            wall + float(sel["wall_seconds"]),
+            best_fit,
+            {k: top[k] for k in ("trials_up", "trials", "mean_dx_m", "mean_time_s")},
+        )
+    genome = run.best["genome"]
+    return StageOutcome(
+        index, stage.name, path, [float(genome[n]) for n in GENE_NAMES], BEST, evals, wall,
+        best_fit,
+    )  # fmt: skip
+
+
+def _stage_done(stage: Stage, path: Path) -> bool:
+    status = read_json_object(path / STATUS, required=False) if (path / STATUS).is_file() else {}
+    if status.get("state") != "complete":
+        return False
+    return stage.select_top == 0 or (path / SELECTION).is_file()
+
+
+def _final_gait(
+    recipe: Recipe, seed: int, outcomes: list[StageOutcome], root: Path
+) -> dict[str, Any]:
+    """best.json: the last pick under the last stage's experiment, with provenance."""
+    from marta.control.tfs import GENE_NAMES
+
+    last = outcomes[-1]
+    cfg = TrainConfig.from_dict(read_json_object(last.path / CONFIG))
+    return {
+        "format": GAIT_FORMAT,
+        "genome": dict(zip(GENE_NAMES, last.pick, strict=True)),
+        "experiment": cfg.experiment.to_dict(),
+        "fitness_name": cfg.fitness,
+        "retest": last.retest,
+        "provenance": {
+            "recipe": recipe.name,
+            "seed": seed,
+            "commands": [f"marta train --recipe {recipe.name} --seed {seed} --out {root}"],
+            "start": "uniform random population (recipe.json: start)",
+            "stages": [
+                {
+                    "name": o.name,
+                    "dir": str(o.path.relative_to(root)),
+                    "pick": o.source,
+                    "evaluations": o.evaluations,
+                }
+                for o in outcomes
+            ],
+        },
+    }
+
+
+def run_recipe(
+    root: str | os.PathLike[str],
+    recipe: Recipe | None = None,
+    seed: int | None = None,
+    *,
+    execution: Any,
+    force: bool = False,
+    progress: bool = True,
+    say: Say,
+) -> RecipeResult:
+    """Run (or, with `recipe` None, resume) a recipe in `root`.
+
+    Args:
+        root: The recipe directory.
+        recipe: The recipe to start; None to resume the one in ``root/recipe.json``.
+        seed: The recipe's seed (new runs only).
+        execution: `marta.api.Execution` (backend, workers, Ray address).
+        force: Replace an existing recipe directory.
+        progress: Progress bars on stderr.
+        say: Where the one-line announcements go.
+
+    Raises:
+        MartaInputError: a bad recipe, seed or directory, or a directory held by another
+            process.
+    """
+    from marta.api import _run_training
+    from marta.robustness import DEFAULT_SEED as BAR_SEED
+    from marta.runs import Run, RunLock, _clear
+
+    t0 = time.perf_counter()
+    root = Path(root)
+    if recipe is None:
+        if not is_recipe_dir(root):
+            raise MartaInputError(f"{root} is not a recipe directory (no {RECIPE})")
+        doc = read_json_object(root / RECIPE)
+        if doc.get("format") != RECIPE_FORMAT:
+            raise MartaInputError(f"{root / RECIPE} is not a {RECIPE_FORMAT} file")
+        recipe = Recipe.from_dict(doc["recipe"])
+        seed = check_seed("seed", doc.get("seed"))
+        lock = RunLock(root)
+    else:
+        seed = check_seed("seed", seed)
+        if recipe.bar and seed == BAR_SEED:
+            raise MartaInputError(f"seed = {seed} is the bar's held-out seed; choose another")
+        for i, st in enumerate(recipe.stages):  # every stage resolves before anything runs
+            stage_config(st, stage_seed(seed, i), None if i == 0 else [0.0] * 9)
+        if root.is_symlink() or (root.exists() and not root.is_dir()):
+            raise MartaInputError(f"--out {root} exists and is not a directory")
+        if root.exists() and any(root.iterdir()):
+            if not force:
+                raise MartaInputError(
+                    f"--out {root} already exists and is not empty; `marta resume {root}` "
+                    "continues it, --force replaces it if it is a marta recipe directory"
+                )
+            check_replaceable_recipe(root)
+            lock = RunLock(root)
+            _clear(root)
+        else:
+            try:
+                root.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise MartaInputError(f"--out {root}: cannot create it ({e.strerror})") from None
+            lock = RunLock(root)
+        atomic_write_json(
+            root / RECIPE,
+            {
+                "format": RECIPE_FORMAT,
+                "recipe": recipe.to_dict(),
+                "seed": seed,
+                "start": start_record(recipe, seed),
+                "stage_seeds": [stage_seed(seed, i) for i in range(len(recipe.stages))],
+                "stage_dirs": [
+                    stage_dir(root, i, st).relative_to(root).as_posix()
+                    for i, st in enumerate(recipe.stages)
+                ],
+                "versions": versions(),
+                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            },
+        )
+    outcomes: list[StageOutcome] = []
+    bar_doc: dict[str, Any] | None = None
+    current = 0
+    try:
+        for i, st in enumerate(recipe.stages):
+            current = i
+            _write_status(root, "running", i)
+            path = stage_dir(root, i, st)
+            if not _stage_done(st, path):
+                pick = outcomes[-1].pick if outcomes else None
+                cfg = stage_config(st, stage_seed(seed, i), pick)
+                say(f"stage {i + 1}/{len(recipe.stages)}: {st.name} ({st.description})")
+                if (path / CONFIG).is_file():
+                    run = Run.open(path)
+                    if run.config.result_hash() != cfg.result_hash():
+                        run.close()
+                        raise MartaInputError(
+                            f"{path} was not made by this recipe stage; not resuming"
+                        )
+                else:
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    extra: dict[str, Any] = {
+                        "recipe": {"name": recipe.name, "seed": seed, "stage": st.name},
+                        "start": start_record(recipe, seed)
+                        if i == 0
+                        else {"kind": "previous stage's pick", "stage": recipe.stages[i - 1].name},
+                    }
+                    run = Run.create(path, cfg, execution={**execution.record(), **extra})
+                try:
+                    if not run.done:
+                        _run_training(run, execution, progress, say)
+                    else:
+                        run._status("complete", len(run.history) - 1)
+                finally:
+                    run.close()
+                if st.select_top > 0:
+                    sel = _selection(st, i, seed, path, cfg, execution, say)
+                    atomic_write_json(path / SELECTION, sel)
+            outcomes.append(_outcome(i, st, path))
+        best = _final_gait(recipe, seed, outcomes, root)
+        atomic_write_json(root / BEST, best)
+        current = len(recipe.stages)
+        if recipe.bar:
+            from marta.gait import gait_from_dict
+            from marta.robustness import check_bar
+
+            bar_file = root / BAR_DIR / "bar.json"
+            if bar_file.is_file():
+                bar_doc = read_json_object(bar_file)
+            else:
+                _write_status(root, "running", current)
+                say(f"the bar: {recipe.bar_trials} held-out trials per item (seed {BAR_SEED})")
+                res = check_bar(
+                    gait_from_dict(best, str(root / BEST)),
+                    out_dir=root / BAR_DIR,
+                    trials=recipe.bar_trials,
+                    seed=BAR_SEED,
+                    workers=execution.workers,
+                    progress=progress,
+                )
+                bar_doc = res.to_dict()
+                say(res.summary())
+    except KeyboardInterrupt:
+        _write_status(root, "interrupted", current)
+        lock.release()
+        raise
+    except BaseException:
+        _write_status(root, "failed", current)
+        lock.release()
+        raise
+    _write_status(root, "complete", current)
+    lock.release()
+    return RecipeResult(root, recipe, seed, outcomes, best, bar_doc, time.perf_counter() - t0)
+
+
+# ------------------------------------------------------------------ the API
+def train_recipe(
+    recipe: str | Recipe,
+    out: str | os.PathLike[str],
+    *,
+    seed: int = 100,
+    backend: str = "process",
+    workers: int | None = None,
+    ray_address: str | None = None,
+    force: bool = False,
+    progress: bool = True,
+    say: Say | None = None,
+) -> RecipeResult:
+    """Run a staged recipe from a random population into `out` (``marta train --recipe``).
+
+    Args:
+        recipe: A `RECIPES` name or a `Recipe`.
+        out: The recipe directory (must not exist, or be empty, or be a recipe with `force`).
+        seed: The recipe's seed; every stage's seed derives from it.
+        backend: "serial", "process" or "ray" (does not change the result).
+        workers: Workers (does not change the result).
+        ray_address: An existing Ray cluster.
+        force: Replace an existing recipe directory at `out`.
+        progress: Show progress on stderr.
+        say: Where the one-line announcements go (None: stderr).
+
+    Raises:
+        MartaInputError: an unknown recipe, a bad seed or an unusable `out`.
+    """
+    from marta.api import Execution, _stderr
+
+    execution = Execution(backend, workers, ray_address)
+    rec = get_recipe(recipe) if isinstance(recipe, str) else recipe
+    return run_recipe(
+        out, rec, seed, execution=execution, force=force, progress=progress, say=say or _stderr
+    )
+
+
+def resume_recipe(
+    path: str | os.PathLike[str],
+    *,
+    backend: str = "process",
+    workers: int | None = None,
+    ray_address: str | None = None,
+    progress: bool = True,
+    say: Say | None = None,
+) -> RecipeResult:
+    """Continue a recipe directory to exactly the result of an uninterrupted recipe.
+
+    Args:
+        path: The recipe directory.
+        backend: "serial", "process" or "ray" (does not change the result).
+        workers: Workers.
+        ray_address: An existing Ray cluster.
+        progress: Show progress on stderr.
+        say: Where the one-line announcements go (None: stderr).
+
+    Raises:
+        MartaInputError: not a recipe directory, held by another process, or a stage that
+            this recipe did not make.
+    """
+    from marta.api import Execution, _stderr
+
+    execution = Execution(backend, workers, ray_address)
+    return run_recipe(path, execution=execution, progress=progress, say=say or _stderr)

@@ -1,0 +1,258 @@
+"""`marta report DIR` for a recipe directory: every stage on one page.
+
+The page shows how the first population was drawn, one row per stage (method, trials,
+evaluations, wall time, best fitness, the pick and its re-test), the best fitness against
+the evaluations of all stages together, the first generation's best genome beside the
+final gait and the shipped gait on the same held-out trials, the bar (when the recipe
+checked it), the videos of the first generation's best and of the final gait, and a link
+to each stage's own report.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from marta.atomic import atomic_write_json, atomic_write_text
+from marta.control.tfs import GENE_NAMES
+from marta.errors import MartaInputError
+from marta.experiments import experiment_from_dict
+from marta.reporting.html import _CSS, _e, _figure, _table
+from marta.rollout import run_trial, trial_seed
+from marta.rundir import EVALUATIONS, RunDir, read_json_object
+
+#: Held-out trials of the comparison (first generation, final gait, shipped gait).
+COMPARE_SEED = 9001
+COMPARE_TRIALS = 3
+FIRST_VIDEO = "first.mp4"
+BEST_VIDEO = "best.mp4"
+
+
+def _say(message: str, quiet: bool) -> None:
+    if not quiet:
+        print(f"report: {message}", file=sys.stderr, flush=True)
+
+
+def first_generation_best(stage_dir: Path) -> dict[str, Any]:
+    """The fittest genome of a run's generation 0 (the random population) and its figures."""
+    with (stage_dir / EVALUATIONS).open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["generation"] == "0" and r["status"] == "ok"]
+    if not rows:
+        raise MartaInputError(f"{stage_dir}: no evaluated genome in generation 0")
+    best = max(rows, key=lambda r: (float(r["fitness"]), -int(r["genome_id"])))
+    return {
+        "genome": [float(best[n]) for n in GENE_NAMES],
+        "fitness": float(best["fitness"]),
+        "mean_time_s": float(best["mean_time_s"]),
+        "mean_dx_m": float(best["mean_dx_m"]),
+    }
+
+
+def _walk(
+    exp: Any, genome: Sequence[float] | np.ndarray, seconds: float, log: bool = False
+) -> dict[str, Any]:
+    """`COMPARE_TRIALS` held-out trials (trial seeds as `marta walk --seed COMPARE_SEED`)."""
+    g = np.asarray(genome, dtype=np.float64)
+    rows, first_log = [], None
+    for i in range(COMPARE_TRIALS):
+        r = run_trial(exp, g, trial_seed(COMPARE_SEED, 0, i), seconds, log=log and i == 0)
+        if i == 0 and log:
+            first_log = r.require_log()
+        rows.append({"dx_m": r.dx_m, "dy_m": r.dy_m, "time_s": r.time_s, "fell": r.fell})
+    return {
+        "trials_up": sum(not t["fell"] for t in rows),
+        "trials": len(rows),
+        "mean_dx_m": float(np.mean([t["dx_m"] for t in rows])),
+        "mean_time_s": float(np.mean([t["time_s"] for t in rows])),
+        "log": first_log,
+    }
+
+
+def plot_progress(stages: Sequence[Mapping[str, Any]], out_path: Path) -> Path:
+    """Best fitness, and the best genome's time up, against evaluations of all stages."""
+    from marta.reporting.plots import _new_figure, _save, _style
+
+    fig = _new_figure(9.0, 5.5)
+    ax1 = fig.add_subplot(2, 1, 1)
+    ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
+    offset = 0.0
+    for i, st in enumerate(stages):
+        h = st["history"]
+        ev = offset + np.asarray(h["evaluations"], dtype=float)
+        label = f"{i + 1}. {st['name']}"
+        ax1.plot(ev, np.asarray(h["best"], dtype=float), lw=1.8, label=label)
+        ax2.plot(ev, np.asarray(h["best_time_s"], dtype=float), lw=1.8, label=label)
+        offset = float(ev[-1]) if ev.size else offset
+        ax1.axvline(offset, color="#999", lw=0.8, ls=":")
+        ax2.axvline(offset, color="#999", lw=0.8, ls=":")
+    _style(ax1, xlabel="", ylabel="best fitness (its stage's trials)",
+           title="Best fitness and its time up, over every stage's evaluations")  # fmt: skip
+    _style(ax2, xlabel="evaluations (all stages)", ylabel="best genome's time up [s]")
+    ax1.legend(loc="best")
+    return _save(fig, out_path)
+
+
+def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = False) -> Path:
+    """Write ``DIR/report.html`` for a recipe directory (see the module docstring).
+
+    Args:
+        root: The recipe directory.
+        video: Render the two videos (skipped with a warning when there is no OpenGL).
+        quiet: No progress lines.
+
+    Returns:
+        The page's path.
+
+    Raises:
+        MartaInputError: not a recipe directory, or no stage has run yet.
+    """
+    from marta.gait import gait_from_dict, load_gait
+    from marta.reporting.build import build_report
+
+    root = Path(root)
+    # recipe.json (written by `marta.recipes`) names each stage's directory, so this layer
+    # needs no import of the recipes module above it.
+    doc = read_json_object(root / "recipe.json")
+    recipe = doc["recipe"]
+    stages = []
+    for spec, rel in zip(recipe["stages"], doc["stage_dirs"], strict=True):
+        path = root / rel
+        if not (path / "config.json").is_file():
+            break
+        run = RunDir.read(path)
+        sel = read_json_object(path / "selection.json", required=False) or None
+        stages.append({"stage": spec, "name": spec["name"], "path": path, "run": run,
+                       "history": run.history, "selection": sel})  # fmt: skip
+        if run.best:
+            build_report(path, video=False, quiet=True)
+    if not stages:
+        raise MartaInputError(f"{root}: no stage has started yet")
+    figures = root / "figures"
+    figures.mkdir(exist_ok=True)
+    plot_progress(stages, figures / "progress.png")
+
+    # The comparison: generation 0's best, the final gait and the shipped gait, same trials.
+    best_doc = read_json_object(root / "best.json", required=False)
+    first = first_generation_best(stages[0]["path"])
+    seconds = float(recipe["stages"][-1]["seconds"])
+    _say(f"walking generation 0's best, the final and the shipped gait ({seconds:g} s) ...", quiet)
+    compare: list[tuple[str, dict[str, Any]]] = []
+    first_exp = experiment_from_dict(stages[0]["run"].config["experiment"])
+    compare.append(
+        ("generation 0's best (random)", _walk(first_exp, first["genome"], seconds, video))
+    )
+    final = None
+    if best_doc:
+        final = gait_from_dict(best_doc, str(root / "best.json"))
+        compare.append(
+            ("the recipe's gait (best.json)", _walk(final.experiment, final.genome, seconds, video))
+        )
+    shipped = load_gait()
+    compare.append(("the shipped gait", _walk(shipped.experiment, shipped.genome, seconds)))
+
+    if video:
+        from marta.reporting.video import RenderUnavailable, render_trial_video, require_gl
+
+        try:
+            require_gl()
+            for (name, res), out in zip(compare[:2], (FIRST_VIDEO, BEST_VIDEO), strict=False):
+                _say(f"rendering {out} ({name}) ...", quiet)
+                render_trial_video(res["log"], root / out, label=name)
+        except (MartaInputError, RenderUnavailable) as e:
+            print(f"warning: no video: {e}", file=sys.stderr)
+
+    total_ev = 0
+    rows = []
+    for i, s in enumerate(stages):
+        st, run, sel = s["stage"], s["run"], s["selection"]
+        ev = int(run.n_evaluations or 0) + (int(sel["evaluations"]) if sel else 0)
+        walls = run.history.get("wall_seconds")
+        wall = (float(walls[-1]) if walls is not None and len(walls) else 0.0) + (
+            float(sel["wall_seconds"]) if sel else 0.0
+        )
+        total_ev += ev
+        top = sel["ranking"][0] if sel else None
+        retest = (
+            f"{top['trials_up']}/{top['trials']} up, dx {top['mean_dx_m']:.2f} m" if top else "-"
+        )
+        rows.append([
+            f"{i + 1}. {st['name']}", st["description"], st["experiment"], st["optimizer"],
+            f"{st['trials']} × {st['seconds']:g} s", ev, f"{wall / 60:.1f} min",
+            run.best.get("fitness"), retest, run.state,
+        ])  # fmt: skip
+    stage_table = _table(
+        ["stage", "what", "experiment", "optimizer", "trials", "evaluations", "wall",
+         "best fitness", "pick re-tested", "state"], rows,
+    )  # fmt: skip
+    links = " · ".join(
+        f'<a href="{_e((s["path"] / "report.html").relative_to(root).as_posix())}">'
+        f"{_e(s['name'])}</a>"
+        for s in stages
+        if (s["path"] / "report.html").is_file()
+    )
+    if links:
+        stage_table += f"<p>Each stage's own report: {links}.</p>"
+    cmp_rows = [
+        [name, f"{r['trials_up']}/{r['trials']}", r["mean_time_s"], r["mean_dx_m"]]
+        for name, r in compare
+    ]
+    start = doc.get("start", {})
+    sections = [
+        f"<header><h1>Marta recipe report — {_e(recipe['name'])}, seed {_e(doc.get('seed'))}"
+        f"</h1><p>{_e(recipe['description'])}</p></header>",
+        '<section id="start"><h2>Start</h2>'
+        f"<p>First population: <b>{_e(start.get('kind', '?'))}</b> ({_e(start.get('note', ''))}; "
+        f"optimizer {_e(start.get('optimizer', '?'))}, seed {_e(start.get('seed', '?'))}). "
+        "Every later stage starts from the previous stage's pick.</p></section>",
+        f'<section id="stages"><h2>Stages</h2><p>{total_ev} evaluations in all.</p>'
+        f"{stage_table}</section>",
+        '<section id="progress"><h2>Progress</h2>'
+        "<p>Each stage's best fitness is measured on its own trials, so the levels of two "
+        "stages do not compare; the time up does.</p>"
+        f"{_figure('figures/progress.png', 'best fitness over evaluations')}</section>",
+        '<section id="learning"><h2>What was learned</h2>'
+        f"<p>{COMPARE_TRIALS} held-out trials of {seconds:g} s (seed {COMPARE_SEED}, "
+        "each gait under its own experiment's randomisation).</p>"
+        + _table(["gait", "trials up", "mean time up [s]", "mean dx [m]"], cmp_rows)
+        + "</section>",
+    ]
+    bar_file = root / "bar" / "bar.json"
+    if bar_file.is_file():
+        bar = read_json_object(bar_file)
+        bar_rows = [
+            [i["item"], "pass" if i["passed"] else "FAIL",
+             f"{i['survival']:.0%}" if i.get("survival") is not None
+             else f"{i.get('trials_up')}/{i.get('trials')} up, dx {i.get('mean_dx_m', 0):.2f} m"]
+            for i in bar["items"]
+        ]  # fmt: skip
+        sections.append(
+            f'<section id="bar"><h2>The bar: {bar["items_passed"]}/{len(bar["items"])} items'
+            f"</h2>{_table(['item', 'verdict', 'survival'], bar_rows)}</section>"
+        )
+    vids = []
+    for name, f in (("generation 0's best", FIRST_VIDEO), ("the recipe's gait", BEST_VIDEO)):
+        if (root / f).is_file():
+            vids.append(
+                f'<figure><video controls preload="metadata" width="480" src="{f}"></video>'
+                f'<figcaption>{_e(name)} (<a href="{f}">{f}</a>)</figcaption></figure>'
+            )
+    sections.append(
+        '<section id="video"><h2>Videos</h2>'
+        + ("".join(vids) or '<p class="note">No video (no offscreen OpenGL).</p>')
+        + "</section>"
+    )
+    page = (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f"<title>{_e('Marta recipe: ' + recipe['name'])}</title><style>{_CSS}</style></head>"
+        f"<body><main>{''.join(sections)}</main></body></html>\n"
+    )
+    atomic_write_json(
+        figures / "comparison.json",
+        {name: {k: v for k, v in r.items() if k != "log"} for name, r in compare},
+    )
+    return atomic_write_text(root / "report.html", page)

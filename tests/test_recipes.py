@@ -1,0 +1,190 @@
+"""Tests of marta.recipes: staged training from a random population, resume, files."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from conftest import run_cli
+from marta.errors import MartaInputError
+from marta.recipes import (
+    RECIPE,
+    RECIPES,
+    Recipe,
+    Stage,
+    get_recipe,
+    resume_recipe,
+    stage_config,
+    stage_seed,
+    train_recipe,
+)
+
+#: A recipe small enough for CI: MAP-Elites from random, a selection, then CMA-ES.
+TINY = Recipe(
+    "tiny",
+    "test recipe",
+    (
+        Stage("explore", "from random", "ROBUST-B", "map-elites", generations=1, trials=1,
+              seconds=2.0, population=6, select_top=3, select_trials=2),
+        Stage("walk", "CMA-ES from the pick", "ROBUST-B", "cma", generations=1, trials=1,
+              seconds=2.0, sigma0=0.05),
+    ),
+    bar=False,
+)  # fmt: skip
+
+
+def _quiet(msg: str) -> None:
+    pass
+
+
+def _files(root: Path) -> dict[str, str]:
+    """Every result file's content, wall-clock fields dropped (they differ between runs)."""
+    out = {}
+    for p in sorted(root.rglob("*")):
+        if p.is_dir() or p.name in (".marta.lock", "status.json"):
+            continue
+        rel = p.relative_to(root).as_posix()
+        if p.suffix == ".csv":
+            rows = list(csv.DictReader(p.open()))
+            for r in rows:
+                r.pop("wall_seconds", None)
+            out[rel] = json.dumps(rows)
+        elif p.suffix == ".json":
+            d = json.loads(p.read_text())
+            for key in ("created", "wall_seconds", "backend", "workers", "ray_address"):
+                d.pop(key, None)
+            if rel.endswith("recipe.json"):
+                d.pop("versions", None)
+            out[rel] = json.dumps(d, sort_keys=True).replace(str(root), "ROOT")
+    return out
+
+
+def test_registered_recipes_resolve_every_stage():
+    for name, recipe in RECIPES.items():
+        assert get_recipe(name) is recipe
+        assert Recipe.from_dict(json.loads(json.dumps(recipe.to_dict()))) == recipe
+        for i, st in enumerate(recipe.stages):
+            cfg = stage_config(st, stage_seed(1, i), None if i == 0 else [0.5] + [0.0] * 8)
+            assert cfg.experiment.name == st.experiment
+        first = stage_config(recipe.stages[0], 1, None)
+        # The first stage starts at random: no genome among its options.
+        assert not {"x0", "initial_population"} & set(first.optimizer_options)
+
+
+def test_unknown_recipe_is_one_clear_error():
+    with pytest.raises(MartaInputError, match="allowed: robust, quick"):
+        get_recipe("fast")
+
+
+def test_stage_seeds_are_distinct_deterministic_and_in_range():
+    seeds = {stage_seed(s, i, p) for s in (0, 1, 2**63 - 1) for i in range(4) for p in (0, 1)}
+    assert len(seeds) == 24
+    assert all(0 <= x < 2**63 for x in seeds)
+    assert stage_seed(5, 1) == stage_seed(5, 1)
+
+
+def test_a_stage_that_needs_a_start_gets_the_pick():
+    pick = [0.55, 0.1, -0.1, 0.2, 0.1, 0.1, 0.2, -0.4, 0.2]
+    cma = stage_config(TINY.stages[1], 3, pick)
+    assert cma.optimizer_options["x0"] == pick and cma.optimizer_options["sigma0"] == 0.05
+    ga = stage_config(replace(TINY.stages[1], optimizer="ga", sigma0=None), 3, pick)
+    assert ga.optimizer_options["initial_population"] == [pick]
+    with pytest.raises(MartaInputError, match="cannot start from a pick"):
+        stage_config(TINY.stages[0], 3, pick)
+
+
+@pytest.mark.slow
+def test_tiny_recipe_end_to_end_from_random(tmp_path):
+    res = train_recipe(TINY, tmp_path / "r", seed=4, backend="serial", progress=False, say=_quiet)
+    root = tmp_path / "r"
+    doc = json.loads((root / RECIPE).read_text())
+    assert doc["start"]["kind"] == "uniform random"
+    assert doc["stage_dirs"] == ["stages/01-explore", "stages/02-walk"]
+    first_cfg = json.loads((root / "stages/01-explore/config.json").read_text())
+    assert first_cfg["optimizer_options"] == {}  # no genome given: the optimizer draws
+    assert first_cfg["start"]["kind"] == "uniform random"
+    assert first_cfg["seed"] == stage_seed(4, 0)
+    second_cfg = json.loads((root / "stages/02-walk/config.json").read_text())
+    sel = json.loads((root / "stages/01-explore/selection.json").read_text())
+    pick = list(sel["ranking"][0]["genome"].values())
+    assert second_cfg["optimizer_options"]["x0"] == pick
+    assert res.stages[0].source == "selection.json" and res.stages[0].pick == pick
+    # The ranking puts the most trials up first, then the fittest.
+    ranks = [(-r["trials_up"], -r["selection_fitness"]) for r in sel["ranking"]]
+    assert ranks == sorted(ranks)
+    best = json.loads((root / "best.json").read_text())
+    assert list(best["genome"].values()) == res.stages[1].pick
+    assert best["provenance"]["recipe"] == "tiny" and best["experiment"]["name"] == "ROBUST-B"
+    assert json.loads((root / "status.json").read_text())["state"] == "complete"
+    assert res.evaluations == (6 + 6) + 3 + 10  # MAP-Elites 2 batches, re-test, CMA-ES 1
+    # The gait file walks.
+    r = run_cli("walk", "--genome", str(root / "best.json"), "--trials", "1", "--seconds", "1",
+                "--json", check=True)  # fmt: skip
+    assert json.loads(r.stdout)["trials"][0]["time_s"] > 0
+    # The report shows every stage.
+    r = run_cli("report", str(root), "--no-video", check=True)
+    page = (root / "report.html").read_text()
+    assert "1. explore" in page and "2. walk" in page and "uniform random" in page
+    assert "generation 0&#x27;s best" in page or "generation 0's best" in page
+    assert (root / "stages/01-explore/report.html").is_file()
+
+
+class _StopAt:
+    """A `say` that interrupts the recipe (as Ctrl-C would) at the first matching line."""
+
+    def __init__(self, needle: str):
+        self.needle = needle
+        self.fired = False
+
+    def __call__(self, msg: str) -> None:
+        if not self.fired and self.needle in msg:
+            self.fired = True
+            raise KeyboardInterrupt
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "needle",
+    ["re-testing", "stage 2/2", "with cma"],
+    ids=["before-selection", "before-stage-2", "in-stage-2"],
+)
+def test_interrupted_recipe_resumes_to_the_identical_result(tmp_path, needle):
+    ref = tmp_path / "ref"
+    train_recipe(TINY, ref, seed=9, backend="serial", progress=False, say=_quiet)
+    cut = tmp_path / "cut"
+    stop = _StopAt(needle)
+    with pytest.raises(KeyboardInterrupt):
+        train_recipe(TINY, cut, seed=9, backend="process", workers=2, progress=False, say=stop)
+    assert stop.fired
+    assert json.loads((cut / "status.json").read_text())["state"] == "interrupted"
+    assert not (cut / "best.json").exists()
+    res = resume_recipe(cut, backend="serial", progress=False, say=_quiet)
+    assert res.seed == 9
+    assert _files(cut) == _files(ref)
+
+
+@pytest.mark.slow
+def test_cli_recipe_errors_and_force(tmp_path):
+    r = run_cli("train", "--recipe", "quick", "--population", "4", "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and "drop --population" in r.stderr
+    r = run_cli("train", "--recipe", "robust", "--seed", "7001", "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and "held-out seed" in r.stderr
+    assert not (tmp_path / "x").exists()
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep")
+    r = run_cli("train", "--recipe", "quick", "--out", str(foreign), "--force")
+    assert r.returncode == 2 and "not a marta recipe directory" in r.stderr
+    assert (foreign / "notes.txt").read_text() == "keep"
+    root = tmp_path / "r"
+    train_recipe(TINY, root, seed=1, backend="serial", progress=False, say=_quiet)
+    r = run_cli("resume", str(root), "--generations", "5")
+    assert r.returncode == 2 and "recipe" in r.stderr
+    r = run_cli("resume", str(root), "--json", check=True)  # complete: nothing to redo
+    assert json.loads(r.stdout)["recipe"] == "tiny"
+    r = run_cli("train", "--recipe", "quick", "--out", str(root))
+    assert r.returncode == 2 and "marta resume" in r.stderr
