@@ -149,3 +149,44 @@ def test_plots_and_page_redraw_from_the_json_alone(quick):
     (out / "slope.png").unlink()
     files = robustness.rewrite_outputs(out)
     assert files["slope"].is_file() and (out / "robustness.json").read_text() == text
+
+
+@pytest.mark.slow
+def test_bar_checks_each_acceptance_item_and_the_flat_floor(tmp_path, capsys):
+    res = robustness.check_bar(
+        None, out_dir=tmp_path / "bar", trials=1, seconds=8.5, workers=2, progress=False
+    )
+    items = [i["item"] for i in res.items]
+    assert len(items) == len(robustness.ACCEPTANCE) + 1 and items[-1].startswith("flat floor")
+    assert res.passed == all(i["passed"] for i in res.items)
+    flat = res.items[-1]
+    assert flat["trials"] == 1 and flat["passed"] == (
+        flat["trials_up"] == 1 and flat["mean_dx_m"] >= 7.0
+    )
+    # The slope item pools its four directions by their worst.
+    slope = res.items[0]
+    assert set(slope["per_variant"]) == {"up", "down", "left", "right"}
+    assert slope["survival"] == min(slope["per_variant"].values())
+    doc = json.loads((tmp_path / "bar" / "bar.json").read_text())
+    assert doc["format"] == "marta-bar/1" and doc["items_passed"] == sum(
+        bool(i["passed"]) for i in res.items
+    )
+    assert (tmp_path / "bar" / "scenes" / "slope_up_3deg.xml").is_file()
+    # The CLI says the same and exits 1 when the gait misses the bar.
+    rc = main(["robustness", "--bar", "--trials", "1", "--seconds", "8.5", "--out",
+               str(tmp_path / "cli"), "--json"])  # fmt: skip
+    out = json.loads(capsys.readouterr().out)
+    assert out["items"] == doc["items"] and rc == (0 if doc["passed"] else 1)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--bar", "--quick"], "drop --quick"),
+        (["--bar", "--seconds", "5"], "the bar's pushes end there"),
+    ],
+)
+def test_bar_refuses_what_it_cannot_do(tmp_path, capsys, args, message):
+    assert main(["robustness", *args, "--out", str(tmp_path / "b")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()
