@@ -188,3 +188,40 @@ def test_cli_recipe_errors_and_force(tmp_path):
     assert json.loads(r.stdout)["recipe"] == "tiny"
     r = run_cli("train", "--recipe", "quick", "--out", str(root))
     assert r.returncode == 2 and "marta resume" in r.stderr
+
+
+@pytest.mark.slow
+def test_a_stage_restarts_from_a_fresh_random_population_until_its_pick_walks(tmp_path):
+    explore = replace(TINY.stages[0], max_restarts=2, restart_min_dx_m=100.0)  # never met
+    recipe = replace(TINY, stages=(explore, TINY.stages[1]))
+    res = train_recipe(recipe, tmp_path / "r", seed=2, backend="serial", progress=False,
+                       say=_quiet)  # fmt: skip
+    root = tmp_path / "r"
+    dirs = sorted(p.name for p in (root / "stages").iterdir())
+    assert dirs == ["01-explore", "01-explore-r1", "01-explore-r2", "02-walk"]
+    seeds = [json.loads((root / "stages" / d / "config.json").read_text())["seed"] for d in dirs]
+    assert seeds[:3] == [stage_seed(2, 0), stage_seed(2, 0, 0, 1), stage_seed(2, 0, 0, 2)]
+    assert len(set(seeds)) == 4
+    restart_cfg = json.loads((root / "stages/01-explore-r1/config.json").read_text())
+    assert (
+        restart_cfg["start"]["kind"] == "uniform random" and restart_cfg["optimizer_options"] == {}
+    )
+    assert res.stages[0].attempts == 3
+    assert res.stages[0].evaluations == 3 * (12 + 3)
+    # The last attempt's pick goes on (the criterion is never met; the budget ends it).
+    sel = json.loads((root / "stages/01-explore-r2/selection.json").read_text())
+    assert res.stages[0].pick == list(sel["ranking"][0]["genome"].values())
+    run_cli("report", str(root), "--no-video", check=True)
+    assert "1. explore (restart 2)" in (root / "report.html").read_text()
+
+
+def test_accepts_needs_a_walking_retest():
+    st = replace(TINY.stages[0], max_restarts=1, restart_min_up=0.5, restart_min_dx_m=0.5)
+    from marta.recipes import StageOutcome
+
+    def out(up: int, dx: float) -> StageOutcome:
+        rt = {"trials_up": up, "trials": 4, "mean_dx_m": dx, "mean_time_s": 1.0}
+        return StageOutcome(0, "explore", Path("."), [0.0] * 9, "selection.json", 1, 0.0, 0.0, rt)
+
+    assert st.accepts(out(2, 0.5)) and not st.accepts(out(1, 2.0)) and not st.accepts(out(4, 0.4))
+    assert TINY.stages[0].accepts(out(0, 0.0))  # no restarts allowed: anything goes on

@@ -81,6 +81,11 @@ class Stage:
             pick is the stage's best.json).
         select_trials: Fresh trials per re-tested genome.
         select_seconds: Their length [s]; None for the stage's.
+        max_restarts: Restarts (fresh seed, fresh random population) while the pick is
+            not `accepts`-able, at most this many (0: none; IPOP-like restarts of a search
+            that found no walker).
+        restart_min_up: Least fraction of re-test trials the pick must stay up in.
+        restart_min_dx_m: Least mean forward distance of the pick's re-test [m].
     """
 
     name: str
@@ -97,6 +102,26 @@ class Stage:
     select_top: int = 0
     select_trials: int = 10
     select_seconds: float | None = None
+    max_restarts: int = 0
+    restart_min_up: float = 0.5
+    restart_min_dx_m: float = 0.5
+
+    def accepts(self, outcome: StageOutcome) -> bool:
+        """Whether a finished attempt's pick is good enough to go on (no restart).
+
+        With restarts allowed, the pick must have stayed up in at least `restart_min_up`
+        of its re-test trials (of its own trials without a re-test) and walked at least
+        `restart_min_dx_m` on average.
+        """
+        if self.max_restarts == 0:
+            return True
+        rt = outcome.retest
+        if rt is None:
+            return False
+        return (
+            rt["trials_up"] >= self.restart_min_up * rt["trials"]
+            and rt["mean_dx_m"] >= self.restart_min_dx_m
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (recipe.json)."""
@@ -115,6 +140,9 @@ class Stage:
             "select_top": self.select_top,
             "select_trials": self.select_trials,
             "select_seconds": self.select_seconds,
+            "max_restarts": self.max_restarts,
+            "restart_min_up": self.restart_min_up,
+            "restart_min_dx_m": self.restart_min_dx_m,
         }
 
 
@@ -260,19 +288,21 @@ def get_recipe(name: str) -> Recipe:
     return RECIPES[name]
 
 
-def stage_seed(seed: int, index: int, purpose: int = 0) -> int:
+def stage_seed(seed: int, index: int, purpose: int = 0, attempt: int = 0) -> int:
     """The seed of stage `index` (purpose 0: training, 1: selection) of a recipe seed.
 
-    Drawn from `numpy.random.SeedSequence` over (seed, index, purpose): independent streams,
-    in [0, 2**63).
+    Drawn from `numpy.random.SeedSequence` over (seed, index, purpose[, attempt]) (a
+    restart's attempt number, from 1): independent streams, in [0, 2**63).
     """
-    state = np.random.SeedSequence([seed, index, purpose]).generate_state(2, np.uint32)
+    key = [seed, index, purpose] + ([attempt] if attempt else [])
+    state = np.random.SeedSequence(key).generate_state(2, np.uint32)
     return int((int(state[0]) << 31) ^ int(state[1])) & (2**63 - 1)
 
 
-def stage_dir(root: Path, index: int, stage: Stage) -> Path:
-    """``DIR/stages/NN-name`` (NN from 01)."""
-    return root / STAGES / f"{index + 1:02d}-{stage.name}"
+def stage_dir(root: Path, index: int, stage: Stage, attempt: int = 0) -> Path:
+    """``DIR/stages/NN-name`` (NN from 01), ``NN-name-rK`` for restart K."""
+    suffix = f"-r{attempt}" if attempt else ""
+    return root / STAGES / f"{index + 1:02d}-{stage.name}{suffix}"
 
 
 def stage_config(stage: Stage, seed: int, pick: Sequence[float] | None) -> TrainConfig:
@@ -382,6 +412,7 @@ class StageOutcome:
         wall_seconds: Its wall time [s] (training and selection).
         best_fitness: Its run's best training fitness.
         retest: The pick's re-test figures (trials up, of, mean dx [m]), if any.
+        attempts: Attempts it took (1 + restarts).
     """
 
     index: int
@@ -393,10 +424,12 @@ class StageOutcome:
     wall_seconds: float
     best_fitness: float
     retest: dict[str, Any] | None = None
+    attempts: int = 1
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form."""
         return {
+            "attempts": self.attempts,
             "index": self.index,
             "name": self.name,
             "path": str(self.path),
@@ -459,8 +492,9 @@ class RecipeResult:
                 if rt
                 else ""
             )
+            tries = f" ({s.attempts} attempts)" if s.attempts > 1 else ""
             lines.append(
-                f"  {s.index + 1}. {s.name}: {s.evaluations} evaluations, "
+                f"  {s.index + 1}. {s.name}{tries}: {s.evaluations} evaluations, "
                 f"{s.wall_seconds:.0f} s, best fitness {s.best_fitness:.1f}{extra}"
             )
         if self.bar is not None:
@@ -478,6 +512,7 @@ Say = Callable[[str], None]
 def _selection(
     stage: Stage,
     index: int,
+    attempt: int,
     seed: int,
     run_path: Path,
     cfg: TrainConfig,
@@ -500,7 +535,7 @@ def _selection(
             cands.append({"genome_id": int(r["genome_id"]), "fitness": float(r["fitness"]), "g": g})
         if len(cands) == stage.select_top:
             break
-    sel_seed = stage_seed(seed, index, 1)
+    sel_seed = stage_seed(seed, index, 1, attempt)
     seconds = stage.select_seconds or cfg.seconds
     spec = EvalSpec.make(cfg.experiment, cfg.fitness, stage.select_trials, seconds, sel_seed)
     say(
@@ -618,6 +653,65 @@ def _final_gait(
     }
 
 
+def _train_stage(
+    recipe: Recipe,
+    i: int,
+    st: Stage,
+    attempt: int,
+    seed: int,
+    pick: list[float] | None,
+    path: Path,
+    execution: Any,
+    progress: bool,
+    say: Say,
+) -> None:
+    """Train (or resume) one attempt of a stage, then re-test its fittest genomes."""
+    from marta.api import _run_training
+    from marta.runs import Run
+
+    cfg = stage_config(st, stage_seed(seed, i, 0, attempt), pick)
+    again = f", restart {attempt}" if attempt else ""
+    say(f"stage {i + 1}/{len(recipe.stages)}: {st.name}{again} ({st.description})")
+    if (path / CONFIG).is_file():
+        run = Run.open(path)
+        if run.config.result_hash() != cfg.result_hash():
+            run.close()
+            raise MartaInputError(f"{path} was not made by this recipe stage; not resuming")
+    else:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        start = (
+            start_record(recipe, seed) | {"seed": cfg.seed}
+            if pick is None
+            else {"kind": "previous stage's pick", "stage": recipe.stages[i - 1].name}
+        )
+        extra = {
+            "recipe": {"name": recipe.name, "seed": seed, "stage": st.name, "attempt": attempt},
+            "start": start,
+        }
+        run = Run.create(path, cfg, execution={**execution.record(), **extra})
+    try:
+        if not run.done:
+            _run_training(run, execution, progress, say)
+        else:
+            run._status("complete", len(run.history) - 1)
+    finally:
+        run.close()
+    if st.select_top > 0:
+        sel = _selection(st, i, attempt, seed, path, cfg, execution, say)
+        atomic_write_json(path / SELECTION, sel)
+
+
+def _merge_attempts(attempts: list[StageOutcome]) -> StageOutcome:
+    """One outcome for a stage: the last attempt's pick, every attempt's cost."""
+    last = attempts[-1]
+    return replace(
+        last,
+        evaluations=sum(a.evaluations for a in attempts),
+        wall_seconds=sum(a.wall_seconds for a in attempts),
+        attempts=len(attempts),
+    )
+
+
 def run_recipe(
     root: str | os.PathLike[str],
     recipe: Recipe | None = None,
@@ -643,9 +737,8 @@ def run_recipe(
         MartaInputError: a bad recipe, seed or directory, or a directory held by another
             process.
     """
-    from marta.api import _run_training
     from marta.robustness import DEFAULT_SEED as BAR_SEED
-    from marta.runs import Run, RunLock, _clear
+    from marta.runs import RunLock, _clear
 
     t0 = time.perf_counter()
     root = Path(root)
@@ -704,38 +797,21 @@ def run_recipe(
         for i, st in enumerate(recipe.stages):
             current = i
             _write_status(root, "running", i)
-            path = stage_dir(root, i, st)
-            if not _stage_done(st, path):
-                pick = outcomes[-1].pick if outcomes else None
-                cfg = stage_config(st, stage_seed(seed, i), pick)
-                say(f"stage {i + 1}/{len(recipe.stages)}: {st.name} ({st.description})")
-                if (path / CONFIG).is_file():
-                    run = Run.open(path)
-                    if run.config.result_hash() != cfg.result_hash():
-                        run.close()
-                        raise MartaInputError(
-                            f"{path} was not made by this recipe stage; not resuming"
-                        )
-                else:
-                    path.parent.mkdir(parents=True, exist_ok=True)
-                    extra: dict[str, Any] = {
-                        "recipe": {"name": recipe.name, "seed": seed, "stage": st.name},
-                        "start": start_record(recipe, seed)
-                        if i == 0
-                        else {"kind": "previous stage's pick", "stage": recipe.stages[i - 1].name},
-                    }
-                    run = Run.create(path, cfg, execution={**execution.record(), **extra})
-                try:
-                    if not run.done:
-                        _run_training(run, execution, progress, say)
-                    else:
-                        run._status("complete", len(run.history) - 1)
-                finally:
-                    run.close()
-                if st.select_top > 0:
-                    sel = _selection(st, i, seed, path, cfg, execution, say)
-                    atomic_write_json(path / SELECTION, sel)
-            outcomes.append(_outcome(i, st, path))
+            pick = outcomes[-1].pick if outcomes else None
+            attempts: list[StageOutcome] = []
+            for attempt in range(st.max_restarts + 1):
+                path = stage_dir(root, i, st, attempt)
+                if not _stage_done(st, path):
+                    _train_stage(recipe, i, st, attempt, seed, pick, path, execution, progress, say)
+                attempts.append(_outcome(i, st, path))
+                if st.accepts(attempts[-1]):
+                    break
+                if attempt < st.max_restarts:
+                    say(
+                        f"stage {i + 1} ({st.name}): its pick is not a walker yet; restart "
+                        f"{attempt + 1}/{st.max_restarts} from a fresh random population"
+                    )
+            outcomes.append(_merge_attempts(attempts))
         best = _final_gait(recipe, seed, outcomes, root)
         atomic_write_json(root / BEST, best)
         current = len(recipe.stages)

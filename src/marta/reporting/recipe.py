@@ -81,10 +81,10 @@ def plot_progress(stages: Sequence[Mapping[str, Any]], out_path: Path) -> Path:
     ax1 = fig.add_subplot(2, 1, 1)
     ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
     offset = 0.0
-    for i, st in enumerate(stages):
+    for st in stages:
         h = st["history"]
         ev = offset + np.asarray(h["evaluations"], dtype=float)
-        label = f"{i + 1}. {st['name']}"
+        label = st["name"]
         ax1.plot(ev, np.asarray(h["best"], dtype=float), lw=1.8, label=label)
         ax2.plot(ev, np.asarray(h["best_time_s"], dtype=float), lw=1.8, label=label)
         offset = float(ev[-1]) if ev.size else offset
@@ -120,16 +120,22 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
     doc = read_json_object(root / "recipe.json")
     recipe = doc["recipe"]
     stages = []
-    for spec, rel in zip(recipe["stages"], doc["stage_dirs"], strict=True):
-        path = root / rel
-        if not (path / "config.json").is_file():
-            break
-        run = RunDir.read(path)
-        sel = read_json_object(path / "selection.json", required=False) or None
-        stages.append({"stage": spec, "name": spec["name"], "path": path, "run": run,
-                       "history": run.history, "selection": sel})  # fmt: skip
-        if run.best:
-            build_report(path, video=False, quiet=True)
+    for idx, (spec, rel) in enumerate(zip(recipe["stages"], doc["stage_dirs"], strict=True)):
+        first = root / rel
+        # A restart K of a stage lives beside it in NN-name-rK.
+        restarts = sorted(
+            first.parent.glob(f"{first.name}-r*"), key=lambda p: int(p.name.rsplit("-r", 1)[1])
+        )
+        for k, path in enumerate([first, *restarts]):
+            if not (path / "config.json").is_file():
+                break
+            run = RunDir.read(path)
+            sel = read_json_object(path / "selection.json", required=False) or None
+            name = f"{idx + 1}. {spec['name']}" + (f" (restart {k})" if k else "")
+            stages.append({"stage": spec, "name": name, "path": path, "run": run,
+                           "history": run.history, "selection": sel})  # fmt: skip
+            if run.best:
+                build_report(path, video=False, quiet=True)
     if not stages:
         raise MartaInputError(f"{root}: no stage has started yet")
     figures = root / "figures"
@@ -168,7 +174,7 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
 
     total_ev = 0
     rows = []
-    for i, s in enumerate(stages):
+    for s in stages:
         st, run, sel = s["stage"], s["run"], s["selection"]
         ev = int(run.n_evaluations or 0) + (int(sel["evaluations"]) if sel else 0)
         walls = run.history.get("wall_seconds")
@@ -181,7 +187,7 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             f"{top['trials_up']}/{top['trials']} up, dx {top['mean_dx_m']:.2f} m" if top else "-"
         )
         rows.append([
-            f"{i + 1}. {st['name']}", st["description"], st["experiment"], st["optimizer"],
+            s["name"], st["description"], st["experiment"], st["optimizer"],
             f"{st['trials']} × {st['seconds']:g} s", ev, f"{wall / 60:.1f} min",
             run.best.get("fitness"), retest, run.state,
         ])  # fmt: skip
