@@ -202,8 +202,8 @@ class Recipe:
 RECIPES: dict[str, Recipe] = {
     "robust": Recipe(
         "robust",
-        "random population -> MAP-Elites over (T, A_plvP) -> CMA-ES walks -> CMA-ES under "
-        "disturbances -> the bar",
+        "random population -> MAP-Elites over (T, A_plvP), restarted until its pick walks -> "
+        "CMA-ES walks -> CMA-ES under disturbances -> the bar",
         (
             Stage(
                 "explore",
@@ -211,12 +211,13 @@ RECIPES: dict[str, Recipe] = {
                 "gaits alive beside the standers",
                 "ROBUST-B",
                 "map-elites",
-                generations=60,
+                generations=24,
                 trials=2,
                 seconds=20.0,
                 population=40,
                 select_top=12,
                 select_trials=6,
+                max_restarts=4,
             ),
             Stage(
                 "walk",
@@ -226,7 +227,7 @@ RECIPES: dict[str, Recipe] = {
                 generations=40,
                 trials=3,
                 seconds=20.0,
-                sigma0=0.05,
+                sigma0=0.1,
                 select_top=10,
                 select_trials=10,
             ),
