@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# make demo: the shipped gait walks (JSON + MP4), then a quick GA training and its report.
+# make demo: the shipped gait walks (JSON + MP4), then a gait learned from a random population
+# (marta train --recipe quick) and its report.
 # Everything lands in runs/demo/ (git-ignored). About 2-4 minutes on 2 cores.
 set -euo pipefail
 M=.venv/bin/marta
@@ -29,17 +30,23 @@ m = json.load(open(sys.argv[1]))["mean"]
 print(f"mean over trials: dx {m['dx_m']:.2f} m, |dy| {m['abs_dy_m']:.2f} m, "
       f"up {m['time_s']:.1f} s, {m['trials_up']}/3 trials stayed up")
 PY
-echo "== a quick training (steady-state GA, EXP-05, FF4) -> $OUT/train"
-$M train --experiment EXP-05 --preset quick --seed 100 --out "$OUT/train" --force
-written+=("$OUT/train/ (run files)")
-echo "== the best genome it found, walking (the thesis's fitness functions reward a dive)"
-$M walk --genome "$OUT/train/best.json" --trials 1 --seconds 10 --seed 1 --json > "$OUT/train_walk.json"
-written+=("$OUT/train_walk.json")
-echo "== its report"
-rm -f "$OUT/train/best.mp4"  # a video left by an earlier demo would be listed as this one's
-if [ ${#video[@]} -eq 0 ]; then $M report "$OUT/train" --no-video; else $M report "$OUT/train"; fi
-written+=("$OUT/train/report.html")
-if [ -s "$OUT/train/best.mp4" ]; then written+=("$OUT/train/best.mp4"); fi
+echo "== learning from scratch: marta train --recipe quick (a random population, MAP-Elites, then CMA-ES) -> $OUT/learn"
+# The seed is one of ours; any seed runs the same recipe (RESULTS §12 lists how seeds fare).
+$M train --recipe quick --seed "${DEMO_SEED:-3}" --out "$OUT/learn" --force
+written+=("$OUT/learn/ (recipe: stages, best.json)")
+echo "== its report: generation 0's best, the learned gait and the shipped gait on the same trials"
+rm -f "$OUT/learn/best.mp4" "$OUT/learn/first.mp4"  # only this run's videos may be listed
+if [ ${#video[@]} -eq 0 ]; then $M report "$OUT/learn" --no-video; else $M report "$OUT/learn"; fi
+written+=("$OUT/learn/report.html")
+for v in first.mp4 best.mp4; do
+  if [ -s "$OUT/learn/$v" ]; then written+=("$OUT/learn/$v"); fi
+done
+.venv/bin/python - "$OUT/learn/figures/comparison.json" <<'PY'
+import json, sys
+for name, r in json.load(open(sys.argv[1])).items():
+    print(f"  {name:32s} {r['trials_up']}/{r['trials']} up, {r['mean_time_s']:5.1f} s up, "
+          f"dx {r['mean_dx_m']:5.2f} m")
+PY
 echo "== files written"
 printf '  %s\n' "${written[@]}"
-echo "open $OUT/train/report.html"
+echo "open $OUT/learn/report.html"

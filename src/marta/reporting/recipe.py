@@ -88,6 +88,8 @@ def plot_progress(stages: Sequence[Mapping[str, Any]], out_path: Path) -> Path:
         ax1.plot(ev, np.asarray(h["best"], dtype=float), lw=1.8, label=label)
         ax2.plot(ev, np.asarray(h["best_time_s"], dtype=float), lw=1.8, label=label)
         offset = float(ev[-1]) if ev.size else offset
+        if st.get("selection"):  # its re-test's evaluations come before the next stage's
+            offset += float(st["selection"]["evaluations"])
         ax1.axvline(offset, color="#999", lw=0.8, ls=":")
         ax2.axvline(offset, color="#999", lw=0.8, ls=":")
     _style(ax1, xlabel="", ylabel="best fitness (its stage's trials)",
