@@ -1,0 +1,122 @@
+"""Summarise `marta train --recipe` directories: cost per stage, the first walker, the bar.
+
+For each recipe directory: the explore attempts it took, the evaluations and wall time up
+to the first walker (an evaluation up in every trial with a mean dx of at least ``--dx``
+metres, counted over every attempt of the first stage), each stage's evaluations and wall
+time, the final pick's re-test, and the bar's items. It prints a markdown table, writes
+``summary.json`` and copies each recipe's small result files (recipe.json, best.json,
+bar.json) into ``--out/<dir name>/``.
+
+    python scripts/recipe_summary.py runs/recipe/robust_s*/ --out results/recipe
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from explore_summary import first_walker  # noqa: E402
+
+from marta.atomic import atomic_write_json  # noqa: E402
+from marta.rundir import RunDir  # noqa: E402
+
+
+def summarise(root: Path, dx_min: float) -> dict:
+    """One recipe directory's figures."""
+    doc = json.loads((root / "recipe.json").read_text())
+    stages = []
+    offset_ev, offset_wall = 0, 0.0
+    walker = None
+    for spec, rel in zip(doc["recipe"]["stages"], doc["stage_dirs"], strict=True):
+        first = root / rel
+        dirs = [first, *sorted(first.parent.glob(f"{first.name}-r*"),
+                               key=lambda p: int(p.name.rsplit("-r", 1)[1]))]  # fmt: skip
+        ev = 0
+        wall = 0.0
+        done = [d for d in dirs if (d / "config.json").is_file()]
+        for d in done:
+            run = RunDir.read(d)
+            n = int(run.n_evaluations or 0)
+            w = float(run.history["wall_seconds"][-1]) if len(run.history["wall_seconds"]) else 0.0
+            if walker is None:
+                hit = first_walker(d, dx_min)["first_walker"]
+                if hit:
+                    walker = {"evaluations": offset_ev + ev + hit["evaluations"],
+                              "wall_s": offset_wall + wall + hit["wall_s"],
+                              "stage": spec["name"], "dx_m": hit["dx_m"]}  # fmt: skip
+            sel_file = d / "selection.json"
+            if sel_file.is_file():
+                sel = json.loads(sel_file.read_text())
+                n += int(sel["evaluations"])
+                w += float(sel["wall_seconds"])
+            ev += n
+            wall += w
+        pick = None
+        if done and (done[-1] / "selection.json").is_file():
+            top = json.loads((done[-1] / "selection.json").read_text())["ranking"][0]
+            pick = {k: top[k] for k in ("trials_up", "trials", "mean_dx_m", "mean_time_s")}
+        stages.append({"name": spec["name"], "attempts": len(done), "evaluations": ev,
+                       "wall_s": wall, "pick_retest": pick})  # fmt: skip
+        offset_ev += ev
+        offset_wall += wall
+    bar_file = root / "bar" / "bar.json"
+    bar = json.loads(bar_file.read_text()) if bar_file.is_file() else None
+    status = json.loads((root / "status.json").read_text())
+    return {
+        "dir": str(root),
+        "seed": doc["seed"],
+        "state": status["state"],
+        "stages": stages,
+        "evaluations": offset_ev,
+        "wall_s": offset_wall,
+        "first_walker": walker,
+        "bar": bar,
+    }
+
+
+def main() -> None:
+    """Command-line entry point."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("recipes", nargs="+", type=Path)
+    ap.add_argument("--dx", type=float, default=1.0, help="least mean dx of a walker [m]")
+    ap.add_argument("--out", type=Path, required=True)
+    a = ap.parse_args()
+    rows = [summarise(p, a.dx) for p in a.recipes]
+    names = [s["name"] for s in rows[0]["stages"]]
+    print("| seed | state | explore attempts | first walker: evaluations, wall | "
+          + " | ".join(f"{n}: evaluations, wall" for n in names)
+          + " | final pick re-test | bar items passed | flat 35 s |")  # fmt: skip
+    print("|" + "---|" * (6 + len(names)))
+    for r in rows:
+        w = r["first_walker"]
+        walker = f"{w['evaluations']}, {w['wall_s'] / 60:.1f} min" if w else "none"
+        cells = [f"{s['evaluations']}, {s['wall_s'] / 60:.1f} min" for s in r["stages"]]
+        last = r["stages"][-1]["pick_retest"]
+        pick = (
+            f"{last['trials_up']}/{last['trials']} up, {last['mean_dx_m']:.2f} m" if last else "-"
+        )
+        bar = r["bar"]
+        items = f"{bar['items_passed']}/{len(bar['items'])}" if bar else "-"
+        flat = bar["items"][-1] if bar else None
+        flat_s = (f"{flat['trials_up']}/{flat['trials']} up, {flat['mean_dx_m']:.2f} m"
+                  if flat else "-")  # fmt: skip
+        print(f"| {r['seed']} | {r['state']} | {r['stages'][0]['attempts']} | {walker} | "
+              + " | ".join(cells) + f" | {pick} | {items} | {flat_s} |")  # fmt: skip
+    a.out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(a.out / "summary.json", {"dx_min_m": a.dx, "recipes": rows})
+    for r in rows:
+        root = Path(r["dir"])
+        dest = a.out / root.name
+        dest.mkdir(exist_ok=True)
+        for name in ("recipe.json", "best.json", "bar/bar.json", "figures/comparison.json"):
+            if (root / name).is_file():
+                shutil.copyfile(root / name, dest / Path(name).name)
+
+
+if __name__ == "__main__":
+    main()
