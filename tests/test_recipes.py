@@ -192,7 +192,7 @@ def test_cli_recipe_errors_and_force(tmp_path):
 
 @pytest.mark.slow
 def test_a_stage_restarts_from_a_fresh_random_population_until_its_pick_walks(tmp_path):
-    explore = replace(TINY.stages[0], max_restarts=2, restart_min_dx_m=100.0)  # never met
+    explore = replace(TINY.stages[0], max_restarts=2, restart_min_dx_m=100.0, select_by="fitness")
     recipe = replace(TINY, stages=(explore, TINY.stages[1]))
     res = train_recipe(recipe, tmp_path / "r", seed=2, backend="serial", progress=False,
                        say=_quiet)  # fmt: skip
@@ -211,6 +211,8 @@ def test_a_stage_restarts_from_a_fresh_random_population_until_its_pick_walks(tm
     # The last attempt's pick goes on (the criterion is never met; the budget ends it).
     sel = json.loads((root / "stages/01-explore-r2/selection.json").read_text())
     assert res.stages[0].pick == list(sel["ranking"][0]["genome"].values())
+    fits = [r["selection_fitness"] for r in sel["ranking"]]  # select_by="fitness"
+    assert fits == sorted(fits, reverse=True)
     run_cli("report", str(root), "--no-video", check=True)
     assert "1. explore (restart 2)" in (root / "report.html").read_text()
 

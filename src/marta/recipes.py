@@ -81,6 +81,10 @@ class Stage:
             pick is the stage's best.json).
         select_trials: Fresh trials per re-tested genome.
         select_seconds: Their length [s]; None for the stage's.
+        select_by: How the re-test ranks: "trials_up" (most trials up, then fitness: for
+            robustness) or "fitness" (the re-test's mean fitness: FF5 already weighs
+            survival, and a stander that stays up everywhere would otherwise beat a walker
+            that falls once).
         max_restarts: Restarts (fresh seed, fresh random population) while the pick is
             not `accepts`-able, at most this many (0: none; IPOP-like restarts of a search
             that found no walker).
@@ -102,6 +106,7 @@ class Stage:
     select_top: int = 0
     select_trials: int = 10
     select_seconds: float | None = None
+    select_by: str = "trials_up"
     max_restarts: int = 0
     restart_min_up: float = 0.5
     restart_min_dx_m: float = 0.5
@@ -140,6 +145,7 @@ class Stage:
             "select_top": self.select_top,
             "select_trials": self.select_trials,
             "select_seconds": self.select_seconds,
+            "select_by": self.select_by,
             "max_restarts": self.max_restarts,
             "restart_min_up": self.restart_min_up,
             "restart_min_dx_m": self.restart_min_dx_m,
@@ -217,7 +223,9 @@ RECIPES: dict[str, Recipe] = {
                 population=40,
                 select_top=12,
                 select_trials=6,
+                select_by="fitness",
                 max_restarts=4,
+                restart_min_dx_m=0.3,
             ),
             Stage(
                 "walk",
@@ -261,6 +269,7 @@ RECIPES: dict[str, Recipe] = {
                 population=32,
                 select_top=6,
                 select_trials=3,
+                select_by="fitness",
             ),
             Stage(
                 "walk",
@@ -312,6 +321,10 @@ def stage_config(stage: Stage, seed: int, pick: Sequence[float] | None) -> Train
     Raises:
         MartaInputError: a stage that needs a start has none, or bad stage values.
     """
+    if stage.select_by not in ("trials_up", "fitness"):
+        raise MartaInputError(
+            f"stage {stage.name}: select_by = {stage.select_by!r}; allowed: trials_up, fitness"
+        )
     options = dict(stage.options)
     if pick is not None:
         genome = [float(v) for v in pick]
@@ -563,13 +576,14 @@ def _selection(
                 "status": res.status,
             }
         )
-    ranking.sort(
-        key=lambda t: (
-            -t["trials_up"],
-            -(t["selection_fitness"] if t["selection_fitness"] is not None else -np.inf),
-            t["genome_id"],
-        )
-    )
+
+    def fit(t: dict[str, Any]) -> float:
+        return t["selection_fitness"] if t["selection_fitness"] is not None else -np.inf
+
+    if stage.select_by == "fitness":
+        ranking.sort(key=lambda t: (-fit(t), -t["trials_up"], t["genome_id"]))
+    else:
+        ranking.sort(key=lambda t: (-t["trials_up"], -fit(t), t["genome_id"]))
     return {
         "seed": sel_seed,
         "trials": stage.select_trials,
