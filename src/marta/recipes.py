@@ -753,7 +753,7 @@ def run_recipe(
             process.
     """
     from marta.robustness import DEFAULT_SEED as BAR_SEED
-    from marta.runs import RunLock, _clear
+    from marta.runs import RunLock, claim_directory
 
     t0 = time.perf_counter()
     root = Path(root)
@@ -772,23 +772,7 @@ def run_recipe(
             raise MartaInputError(f"seed = {seed} is the bar's held-out seed; choose another")
         for i, st in enumerate(recipe.stages):  # every stage resolves before anything runs
             stage_config(st, stage_seed(seed, i), None if i == 0 else [0.0] * 9)
-        if root.is_symlink() or (root.exists() and not root.is_dir()):
-            raise MartaInputError(f"--out {root} exists and is not a directory")
-        if root.exists() and any(root.iterdir()):
-            if not force:
-                raise MartaInputError(
-                    f"--out {root} already exists and is not empty; `marta resume {root}` "
-                    "continues it, --force replaces it if it is a marta recipe directory"
-                )
-            check_replaceable_recipe(root)
-            lock = RunLock(root)
-            _clear(root)
-        else:
-            try:
-                root.mkdir(parents=True, exist_ok=True)
-            except OSError as e:
-                raise MartaInputError(f"--out {root}: cannot create it ({e.strerror})") from None
-            lock = RunLock(root)
+        lock = claim_directory(root, force, check_replaceable_recipe, "marta recipe")
         atomic_write_json(
             root / RECIPE,
             {

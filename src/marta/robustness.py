@@ -517,6 +517,17 @@ def _training_seeds(gait: Gait) -> set[int]:
     return seeds
 
 
+def _check_seed_and_workers(g: Gait, seed: int, workers: int | None) -> int:
+    """A held-out seed and a worker count (default: one per CPU), checked."""
+    check_seed("seed", seed)
+    if seed in _training_seeds(g):
+        raise MartaInputError(f"seed = {seed} is one the gait was trained or tested with")
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 4096:
+        raise MartaInputError(f"workers = {workers!r} must be an integer in [1, 4096]")
+    return workers
+
+
 # ------------------------------------------------------------------ the suite
 def plan(
     factors: Sequence[str], ctx: Context, *, seconds: float, quick: bool
@@ -577,13 +588,7 @@ def run_suite(
     seconds = float((QUICK_SECONDS if quick else DEFAULT_SECONDS) if seconds is None else seconds)
     if not 0.01 <= seconds <= 3600:
         raise MartaInputError(f"seconds = {seconds:g} is outside [0.01, 3600]")
-    check_seed("seed", seed)
-    if seed in _training_seeds(g):
-        raise MartaInputError(f"seed = {seed} is one the gait was trained or tested with")
-    if workers is None:
-        workers = os.cpu_count() or 1
-    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 4096:
-        raise MartaInputError(f"workers = {workers!r} must be an integer in [1, 4096]")
+    workers = _check_seed_and_workers(g, seed, workers)
     out = check_out_dir(out_dir)
     ctx = Context(period_s=float(g.genome[0]), seconds=seconds, quick=quick)
     grid = plan(names, ctx, seconds=seconds, quick=quick)
@@ -754,12 +759,7 @@ def check_bar(
             f"seconds = {seconds:g} must be in ({PUSH_AT_S + PUSH_DURATION_S:g}, 3600]: the "
             "bar's pushes end there"
         )
-    check_seed("seed", seed)
-    if seed in _training_seeds(g):
-        raise MartaInputError(f"seed = {seed} is one the gait was trained or tested with")
-    workers = (os.cpu_count() or 1) if workers is None else workers
-    if isinstance(workers, bool) or not isinstance(workers, int) or not 1 <= workers <= 4096:
-        raise MartaInputError(f"workers = {workers!r} must be an integer in [1, 4096]")
+    workers = _check_seed_and_workers(g, seed, workers)
     out = check_out_dir(out_dir)
     ctx = Context(period_s=float(g.genome[0]), seconds=seconds, quick=False)
     grid: dict[str, list[Cell]] = {}

@@ -141,6 +141,45 @@ def check_replaceable(path: Path) -> None:
         )
 
 
+def claim_directory(
+    path: Path, force: bool, replaceable: Callable[[Path], None], kind: str
+) -> RunLock:
+    """Make `path` an empty, locked output directory for a new run (or recipe).
+
+    Args:
+        path: The directory (created with its parents when missing).
+        force: Empty it first if it holds something that `replaceable` accepts.
+        replaceable: Raises `MartaInputError` unless the directory may be replaced.
+        kind: What it must be to be replaced, for the message ("marta run").
+
+    Returns:
+        The held lock.
+
+    Raises:
+        MartaInputError: it is a file or a link, holds something (without `force`, or that
+            `replaceable` refuses), cannot be created, or is not writable.
+    """
+    if path.is_symlink() or (path.exists() and not path.is_dir()):
+        raise MartaInputError(f"--out {path} exists and is not a directory")
+    if path.exists() and any(path.iterdir()):
+        if not force:
+            raise MartaInputError(
+                f"--out {path} already exists and is not empty; `marta resume {path}` "
+                f"continues it, --force replaces it if it is a {kind} directory"
+            )
+        replaceable(path)
+        lock = RunLock(path)
+        _clear(path)
+        return lock
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise MartaInputError(f"--out {path}: cannot create it ({e.strerror})") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise MartaInputError(f"--out {path} is not writable")
+    return RunLock(path)
+
+
 def _clear(path: Path) -> None:
     """Delete a run directory's contents, keeping the (held) lock file."""
     for name in os.listdir(path):
@@ -217,25 +256,7 @@ class Run:
         path = Path(path)
         cls(path, config)  # validates the optimizer options before touching disk
         config.spec()
-        if path.is_symlink() or (path.exists() and not path.is_dir()):
-            raise MartaInputError(f"--out {path} exists and is not a directory")
-        if path.exists() and any(path.iterdir()):
-            if not force:
-                raise MartaInputError(
-                    f"--out {path} already exists and is not empty; `marta resume {path}` "
-                    "continues it, --force replaces it if it is a marta run"
-                )
-            check_replaceable(path)
-            lock = RunLock(path)
-            _clear(path)
-        else:
-            try:
-                path.mkdir(parents=True, exist_ok=True)
-            except OSError as e:
-                raise MartaInputError(f"--out {path}: cannot create it ({e.strerror})") from None
-            if not os.access(path, os.W_OK | os.X_OK):
-                raise MartaInputError(f"--out {path} is not writable")
-            lock = RunLock(path)
+        lock = claim_directory(path, force, check_replaceable, "marta run")
         run = cls(path, config, lock)
         try:
             atomic_write_json(path / CONFIG, {**config.to_dict(), **(execution or {})})
