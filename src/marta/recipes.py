@@ -834,6 +834,10 @@ def run_recipe(
                 )
                 bar_doc = res.to_dict()
                 say(res.summary())
+        from marta.reporting.recipe import write_recipe_report
+
+        say(f"writing {root / 'report.html'} (`marta report {root}` adds the videos)")
+        write_recipe_report(root, video=False, quiet=True)
     except KeyboardInterrupt:
         _write_status(root, "interrupted", current)
         lock.release()
