@@ -235,7 +235,9 @@ RECIPES: dict[str, Recipe] = {
                 generations=40,
                 trials=3,
                 seconds=20.0,
-                sigma0=0.1,
+                # Small: good gaits are narrow islands; at 0.1 every sample of a fragile
+                # explore pick fell and the mean drifted off it (RESULTS §12).
+                sigma0=0.02,
                 select_top=10,
                 select_trials=10,
             ),
@@ -279,7 +281,7 @@ RECIPES: dict[str, Recipe] = {
                 generations=8,
                 trials=2,
                 seconds=15.0,
-                sigma0=0.1,
+                sigma0=0.02,
             ),
         ),
         bar=False,
