@@ -380,15 +380,9 @@ def check_replaceable_recipe(path: Path) -> None:
     Raises:
         MartaInputError: not a recipe directory, or it holds other files.
     """
-    from marta.runs import _is_own_temp
+    from marta.runs import _is_own_temp, refuse_special
 
-    real = path.resolve()
-    cwd = Path.cwd().resolve()
-    if real == cwd or real in cwd.parents or real == Path.home().resolve() or real == Path("/"):
-        raise MartaInputError(
-            f"--force refuses to delete {path}: it is the working directory, one of its "
-            "parents, the home directory or the root; choose a run directory"
-        )
+    refuse_special(path)
     allowed = set(RECIPE_FILES) | {LOCK}
     foreign = sorted(n for n in os.listdir(path) if n not in allowed and not _is_own_temp(n))
     doc = read_json_object(path / RECIPE, required=False) if is_recipe_dir(path) else {}

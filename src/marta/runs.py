@@ -112,13 +112,11 @@ def _is_own_temp(name: str) -> bool:
     return name.startswith(".") and name.endswith(".tmp")
 
 
-def check_replaceable(path: Path) -> None:
-    """Refuse `--force` on anything but a marta run directory.
+def refuse_special(path: Path) -> None:
+    """Refuse `--force` on the working directory, its parents, the home directory or root.
 
     Raises:
-        MartaInputError: `path` is the working directory, one of its parents, the home
-            directory or the root, or holds files a run does not write, or has no valid
-            config.json.
+        MartaInputError: `path` is one of those.
     """
     real = path.resolve()
     cwd = Path.cwd().resolve()
@@ -128,6 +126,17 @@ def check_replaceable(path: Path) -> None:
             f"--force refuses to delete {path}: it is the working directory, one of its "
             "parents, the home directory or the root; choose a run directory"
         )
+
+
+def check_replaceable(path: Path) -> None:
+    """Refuse `--force` on anything but a marta run directory.
+
+    Raises:
+        MartaInputError: `path` is the working directory, one of its parents, the home
+            directory or the root, or holds files a run does not write, or has no valid
+            config.json.
+    """
+    refuse_special(path)
     if path.is_symlink() or not path.is_dir():
         raise MartaInputError(f"--out {path} exists and is not a directory; not replacing it")
     allowed = set(RUN_FILES) | set(REPORT_FILES) | {LOCK}
