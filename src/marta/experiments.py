@@ -310,6 +310,26 @@ DISTURBANCE_CONDITIONS: tuple[TrialCondition, ...] = (
 )  # fmt: skip
 
 
+#: ROBUST-L's trials: the flat floor with and without 20 ms of latency, then every other
+#: disturbance of `DISTURBANCE_CONDITIONS` *with* 20 ms of latency (a real servo bus always
+#: has some; under ROBUST-D one trial in 11 had it, and its genomes lost that margin).
+LATENCY_CONDITIONS: tuple[TrialCondition, ...] = (
+    DISTURBANCE_CONDITIONS[0],
+    *(replace(c, latency_ms=20.0) for c in DISTURBANCE_CONDITIONS[:-1]),
+)
+
+
+def _robust_l() -> Experiment:
+    return replace(
+        _robust_d(),
+        name="ROBUST-L",
+        description="ours: ROBUST-D with 20 ms of actuator latency in every disturbed trial "
+        "(and one flat trial without)",
+        conditions=LATENCY_CONDITIONS,
+        trials=len(LATENCY_CONDITIONS),
+    )
+
+
 def _robust_d() -> Experiment:
     b = _robust_b()
     return replace(
@@ -415,6 +435,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         ),
         _robust_b(),
         _robust_d(),
+        _robust_l(),
     )
 }
 

@@ -205,28 +205,31 @@ class Recipe:
         )
 
 
+#: The explore stage of the robust recipe (and of quick, which is make demo's).
+_ROBUST_EXPLORE = Stage(
+    "explore",
+    "MAP-Elites from a uniformly random batch: keeps short-period, small-amplitude "
+    "gaits alive beside the standers",
+    "ROBUST-B",
+    "map-elites",
+    generations=24,
+    trials=2,
+    seconds=20.0,
+    population=40,
+    select_top=12,
+    select_trials=6,
+    select_by="fitness",
+    max_restarts=4,
+    restart_min_dx_m=0.3,
+)
+
 RECIPES: dict[str, Recipe] = {
     "robust": Recipe(
         "robust",
         "random population -> MAP-Elites over (T, A_plvP), restarted until its pick walks -> "
         "CMA-ES walks -> CMA-ES under disturbances -> the bar",
         (
-            Stage(
-                "explore",
-                "MAP-Elites from a uniformly random batch: keeps short-period, small-amplitude "
-                "gaits alive beside the standers",
-                "ROBUST-B",
-                "map-elites",
-                generations=24,
-                trials=2,
-                seconds=20.0,
-                population=40,
-                select_top=12,
-                select_trials=6,
-                select_by="fitness",
-                max_restarts=4,
-                restart_min_dx_m=0.3,
-            ),
+            _ROBUST_EXPLORE,
             Stage(
                 "walk",
                 "CMA-ES from the explore pick: longer trials under ROBUST's randomisation",
@@ -257,30 +260,18 @@ RECIPES: dict[str, Recipe] = {
     ),
     "quick": Recipe(
         "quick",
-        "a demo-sized recipe (a few minutes on 2 cores): MAP-Elites from random, one CMA-ES "
-        "refinement, no bar",
+        "what make demo runs (3-5 min on 2 cores): robust's explore stage (one restart at "
+        "most), a short CMA-ES walk stage, no bar",
         (
-            Stage(
-                "explore",
-                "MAP-Elites from a uniformly random batch",
-                "ROBUST-B",
-                "map-elites",
-                generations=16,
-                trials=1,
-                seconds=15.0,
-                population=32,
-                select_top=6,
-                select_trials=3,
-                select_by="fitness",
-            ),
+            replace(_ROBUST_EXPLORE, max_restarts=1),
             Stage(
                 "walk",
                 "CMA-ES from the explore pick",
                 "ROBUST-B",
                 "cma",
-                generations=8,
+                generations=10,
                 trials=2,
-                seconds=15.0,
+                seconds=20.0,
                 sigma0=0.02,
             ),
         ),
