@@ -32,7 +32,7 @@ print(f"mean over trials: dx {m['dx_m']:.2f} m, |dy| {m['abs_dy_m']:.2f} m, "
 PY
 echo "== learning from scratch: marta train --recipe quick (a random population, MAP-Elites, then CMA-ES) -> $OUT/learn"
 # The seed is one of ours; any seed runs the same recipe (RESULTS §12 lists how seeds fare).
-$M train --recipe quick --seed "${DEMO_SEED:-1}" --out "$OUT/learn" --force
+$M train --recipe quick --seed "${DEMO_SEED:-2}" --out "$OUT/learn" --force
 written+=("$OUT/learn/ (recipe: stages, best.json)")
 echo "== its report: generation 0's best, the learned gait and the shipped gait on the same trials"
 rm -f "$OUT/learn/best.mp4" "$OUT/learn/first.mp4"  # only this run's videos may be listed
