@@ -76,7 +76,7 @@ def test_registered_recipes_resolve_every_stage():
 
 
 def test_unknown_recipe_is_one_clear_error():
-    with pytest.raises(MartaInputError, match="allowed: robust, quick"):
+    with pytest.raises(MartaInputError, match="allowed: robust, robust-qd, quick"):
         get_recipe("fast")
 
 

@@ -223,13 +223,31 @@ _ROBUST_EXPLORE = Stage(
     restart_min_dx_m=0.3,
 )
 
-RECIPES: dict[str, Recipe] = {
-    "robust": Recipe(
-        "robust",
-        "random population -> MAP-Elites over (T, A_plvP), restarted until its pick walks -> "
-        "CMA-ES walks -> CMA-ES under disturbances -> the bar",
+#: The explore stage chosen by measurement (RESULTS §12): the thesis's GA found a walker in
+#: 3 of 3 seeds within 1000 evaluations, MAP-Elites in 1 of 3.
+_GA_EXPLORE = Stage(
+    "explore",
+    "the thesis's steady-state GA from a uniformly random population",
+    "ROBUST-B",
+    "ga",
+    generations=30,
+    trials=2,
+    seconds=20.0,
+    population=40,
+    select_top=12,
+    select_trials=6,
+    select_by="fitness",
+    max_restarts=4,
+    restart_min_dx_m=0.3,
+)
+
+
+def _robust(name: str, explore: Stage, description: str) -> Recipe:
+    return Recipe(
+        name,
+        description,
         (
-            _ROBUST_EXPLORE,
+            explore,
             Stage(
                 "walk",
                 "CMA-ES from the explore pick: longer trials under ROBUST's randomisation",
@@ -257,6 +275,21 @@ RECIPES: dict[str, Recipe] = {
                 select_trials=11,
             ),
         ),
+    )
+
+
+RECIPES: dict[str, Recipe] = {
+    "robust": _robust(
+        "robust",
+        _GA_EXPLORE,
+        "random population -> the thesis's GA, restarted until its pick walks -> CMA-ES "
+        "walks -> CMA-ES under disturbances -> the bar",
+    ),
+    "robust-qd": _robust(
+        "robust-qd",
+        _ROBUST_EXPLORE,
+        "robust with MAP-Elites over (T, A_plvP) as its explore stage (the first recipe "
+        "measured; RESULTS §12)",
     ),
     "quick": Recipe(
         "quick",
