@@ -205,7 +205,7 @@ class Recipe:
         )
 
 
-#: The explore stage of the robust recipe (and of quick, which is make demo's).
+#: The explore stage of robust-qd (and of quick, make demo's: its demo seed is measured).
 _ROBUST_EXPLORE = Stage(
     "explore",
     "MAP-Elites from a uniformly random batch: keeps short-period, small-amplitude "
@@ -293,8 +293,8 @@ RECIPES: dict[str, Recipe] = {
     ),
     "quick": Recipe(
         "quick",
-        "what make demo runs (3-5 min on 2 cores): robust's explore stage (one restart at "
-        "most), a short CMA-ES walk stage, no bar",
+        "what make demo runs (3-5 min on 2 cores): robust-qd's MAP-Elites explore stage (one "
+        "restart at most), a short CMA-ES walk stage, no bar",
         (
             replace(_ROBUST_EXPLORE, max_restarts=1),
             Stage(
