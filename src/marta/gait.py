@@ -41,6 +41,7 @@ SHIPPED_GAITS: dict[str, Path] = {
     "balance": SHIPPED_GAIT.parent / "balance_gait.json",
     "robust-d": SHIPPED_GAIT.parent / "robust_d_gait.json",
     "from-scratch": SHIPPED_GAIT.parent / "from_scratch_gait.json",
+    "robust-l": SHIPPED_GAIT.parent / "robust_l_gait.json",
 }
 #: The experiment a bare genome (no experiment recorded) walks with.
 DEFAULT_EXPERIMENT = "EXP-05"
