@@ -225,20 +225,11 @@ _ROBUST_EXPLORE = Stage(
 
 #: The explore stage chosen by measurement (RESULTS §12): the thesis's GA found a walker in
 #: 3 of 3 seeds within 1000 evaluations, MAP-Elites in 1 of 3.
-_GA_EXPLORE = Stage(
-    "explore",
-    "the thesis's steady-state GA from a uniformly random population",
-    "ROBUST-B",
-    "ga",
-    generations=30,
-    trials=2,
-    seconds=20.0,
-    population=40,
-    select_top=12,
-    select_trials=6,
-    select_by="fitness",
-    max_restarts=4,
-    restart_min_dx_m=0.3,
+_GA_EXPLORE = replace(
+    _ROBUST_EXPLORE,
+    description="the thesis's steady-state GA from a uniformly random population",
+    optimizer="ga",
+    generations=30,  # 40 + 30 x 32 = 1000 evaluations, as MAP-Elites' 40 x 25
 )
 
 
