@@ -781,8 +781,11 @@ def run_recipe(
         seed = check_seed("seed", seed)
         if recipe.bar and seed == BAR_SEED:
             raise MartaInputError(f"seed = {seed} is the bar's held-out seed; choose another")
+        from marta.control.tfs import LOWER, UPPER
+
+        centre = [float(v) for v in (LOWER + UPPER) / 2.0]  # a stand-in pick, in bounds
         for i, st in enumerate(recipe.stages):  # every stage resolves before anything runs
-            stage_config(st, stage_seed(seed, i), None if i == 0 else [0.0] * 9)
+            stage_config(st, stage_seed(seed, i), None if i == 0 else centre).make_optimizer()
         lock = claim_directory(root, force, check_replaceable_recipe, "marta recipe")
         atomic_write_json(
             root / RECIPE,
