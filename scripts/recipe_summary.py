@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from explore_summary import first_walker  # noqa: E402
 
 from marta.atomic import atomic_write_json  # noqa: E402
+from marta.reporting.recipe import attempt_dirs  # noqa: E402
 from marta.rundir import RunDir  # noqa: E402
 
 
@@ -34,8 +35,7 @@ def summarise(root: Path, dx_min: float) -> dict:
     walker = None
     for spec, rel in zip(doc["recipe"]["stages"], doc["stage_dirs"], strict=True):
         first = root / rel
-        dirs = [first, *sorted(first.parent.glob(f"{first.name}-r*"),
-                               key=lambda p: int(p.name.rsplit("-r", 1)[1]))]  # fmt: skip
+        dirs = attempt_dirs(first)
         ev = 0
         wall = 0.0
         done = [d for d in dirs if (d / "config.json").is_file()]

@@ -195,15 +195,6 @@ class Recipe:
         except (KeyError, TypeError, ValueError) as e:
             raise MartaInputError(f"recipe: malformed ({e!r})") from None
 
-    def scaled(self, factor: float) -> Recipe:
-        """The same recipe with every stage's generations scaled (at least 1): for tests."""
-        return replace(
-            self,
-            stages=tuple(
-                replace(s, generations=max(1, round(s.generations * factor))) for s in self.stages
-            ),
-        )
-
 
 #: The explore stage of robust-qd (and of quick, make demo's: its demo seed is measured).
 _ROBUST_EXPLORE = Stage(

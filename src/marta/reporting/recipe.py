@@ -38,6 +38,12 @@ def _say(message: str, quiet: bool) -> None:
         print(f"report: {message}", file=sys.stderr, flush=True)
 
 
+def attempt_dirs(first: Path) -> list[Path]:
+    """A stage's directory and its restarts' (``NN-name-rK``, beside it), in order."""
+    restarts = first.parent.glob(f"{first.name}-r*")
+    return [first, *sorted(restarts, key=lambda p: int(p.name.rsplit("-r", 1)[1]))]
+
+
 def first_generation_best(stage_dir: Path) -> dict[str, Any]:
     """The fittest genome of a run's generation 0 (the random population) and its figures."""
     with (stage_dir / EVALUATIONS).open(newline="") as f:
@@ -123,12 +129,7 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
     recipe = doc["recipe"]
     stages = []
     for idx, (spec, rel) in enumerate(zip(recipe["stages"], doc["stage_dirs"], strict=True)):
-        first = root / rel
-        # A restart K of a stage lives beside it in NN-name-rK.
-        restarts = sorted(
-            first.parent.glob(f"{first.name}-r*"), key=lambda p: int(p.name.rsplit("-r", 1)[1])
-        )
-        for k, path in enumerate([first, *restarts]):
+        for k, path in enumerate(attempt_dirs(root / rel)):
             if not (path / "config.json").is_file():
                 break
             run = RunDir.read(path)
