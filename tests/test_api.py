@@ -106,3 +106,21 @@ def test_train_api_returns_a_result(tmp_path):
     assert run.evaluations == 4 + round(0.8 * 4) and run.gait.label == "ROBUST"
     cfg = json.loads((tmp_path / "r" / "config.json").read_text())
     assert cfg["fitness"] == "FF5" and cfg["backend"] == "serial"
+
+
+def test_learned_gains_end_in_the_gait_file_and_replay_to_the_training_score(tmp_path):
+    run = marta.train("ROBUST-B", tmp_path / "r", optimizer="cma", population=4, generations=1,
+                      trials=1, seconds=1.5, learn="kp_pitch,waist_pitch_kp",
+                      init_genome="shipped", backend="serial", progress=False,
+                      say=None)  # fmt: skip
+    cfg = json.loads((tmp_path / "r" / "config.json").read_text())
+    assert len(cfg["optimizer_options"]["x0"]) == 11  # nine genes, then the two gains
+    best = json.loads((tmp_path / "r" / "best.json").read_text())
+    assert set(best["learned"]) == {"kp_pitch", "waist_pitch_kp"} and len(best["genome"]) == 9
+    bal = best["experiment"]["controller"]["balance"]
+    assert bal["kp_pitch"] == best["learned"]["kp_pitch"]
+    gait = marta.load_gait(tmp_path / "r" / "best.json")
+    again = marta.walk(gait, replay=True, say=None)
+    assert again.trials[0]["fitness"]["FF5"] == run.best["fitness"]
+    with pytest.raises(marta.MartaInputError, match="learn: 'kp' is not learnable"):
+        marta.train("ROBUST-B", tmp_path / "x", learn="kp", progress=False, say=None)

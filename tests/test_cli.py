@@ -280,3 +280,13 @@ def test_walk_records_its_conditions(tmp_path, capsys):
 def test_bad_conditions_exit_2(argv, capsys):
     assert main(argv) == 2
     assert capsys.readouterr().err.startswith("error:")
+
+
+def test_train_learn_bad_name_is_one_line_exit_2(tmp_path):
+    r = run_cli("train", "--experiment", "ROBUST-B", "--learn", "balance,bogus",
+                "--out", str(tmp_path / "r"))  # fmt: skip
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "learn: 'bogus' is not learnable" in r.stderr.strip().splitlines()[-1]
+    assert not (tmp_path / "r").exists()
+    r = run_cli("train", "--recipe", "quick", "--learn", "balance", "--out", str(tmp_path / "q"))
+    assert r.returncode == 2 and "drop --learn" in r.stderr

@@ -1,4 +1,5 @@
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -80,3 +81,50 @@ def test_thesis_perturbations_differ_by_trial():
     b = run_trial(e, G, 2, 1.0)
     assert a.perturbation != b.perturbation
     assert np.isfinite(a.dx_m)
+
+
+# ------------------------------------------------------------------ genome extension
+def test_parse_learn_expands_groups_and_names_bad_input():
+    from marta.experiments import LEARNABLE, parse_learn
+
+    assert parse_learn("balance,waist_pitch_kp") == tuple(LEARNABLE)
+    assert parse_learn(["kd_roll"]) == ("kd_roll",)
+    assert parse_learn(None) == ()
+    with pytest.raises(MartaInputError, match="'kq_pitch' is not learnable; allowed: balance"):
+        parse_learn("kq_pitch")
+    with pytest.raises(MartaInputError, match="named twice"):
+        parse_learn("balance,kp_pitch")
+
+
+def test_search_vector_splits_into_genome_and_gains_and_back():
+    from marta.control.tfs import LOWER, UPPER
+    from marta.experiments import LEARNABLE
+
+    exp = replace(get_experiment("ROBUST-B"), learn=("kp_roll", "waist_pitch_kp"))
+    genome = (LOWER + UPPER) / 2
+    x = exp.extend(genome)
+    assert x.shape == (11,)
+    assert x[9] == exp.controller.balance.kp_roll
+    assert x[10] == exp.controller.waist.gain("waist_pitch")[0]
+    g, e = exp.split(x)
+    assert np.array_equal(g, genome) and e.to_dict() == exp.to_dict()  # same values
+    x2 = x.copy()
+    x2[9], x2[10] = 0.25, 2.5
+    g2, e2 = exp.split(x2)
+    assert e2.controller.balance.kp_roll == 0.25
+    _, ki, kd = exp.controller.waist.gain("waist_pitch")
+    assert e2.controller.waist.gain("waist_pitch") == (2.5, ki, kd)
+    assert e2.controller.balance.kp_pitch == exp.controller.balance.kp_pitch  # others kept
+    lo, hi = exp.search_bounds()
+    assert (lo[9], hi[9]) == LEARNABLE["kp_roll"] and np.array_equal(lo[:9], LOWER)
+    with pytest.raises(ValueError, match="expected 11"):
+        exp.split(genome)
+
+
+def test_learn_round_trips_and_is_absent_from_old_experiments_json():
+    plain = get_experiment("ROBUST-D")
+    assert "learn" not in plain.to_dict()  # older config hashes stay valid
+    exp = replace(plain, learn=("step_pitch",))
+    assert experiment_from_dict(exp.to_dict()) == exp
+    with pytest.raises(MartaInputError, match="not learnable"):
+        experiment_from_dict({**exp.to_dict(), "learn": ["nope"]})

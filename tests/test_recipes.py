@@ -227,3 +227,32 @@ def test_accepts_needs_a_walking_retest():
 
     assert st.accepts(out(2, 0.5)) and not st.accepts(out(1, 2.0)) and not st.accepts(out(4, 0.4))
     assert TINY.stages[0].accepts(out(0, 0.0))  # no restarts allowed: anything goes on
+
+
+def test_a_stage_learns_balance_gains_and_later_stages_keep_them(tmp_path):
+    learn = replace(TINY.stages[1], name="learn", learn=("kp_pitch", "waist_pitch_kp"))
+    after = replace(TINY.stages[1], name="after", select_top=2, select_trials=1)
+    recipe = replace(TINY, stages=(TINY.stages[0], replace(learn, select_top=3, select_trials=1),
+                                   after))  # fmt: skip
+    root = tmp_path / "r"
+    res = train_recipe(recipe, root, seed=5, backend="serial", progress=False, say=_quiet)
+    cfg2 = json.loads((root / "stages/02-learn/config.json").read_text())
+    x0 = cfg2["optimizer_options"]["x0"]
+    assert len(x0) == 11 and cfg2["experiment"]["learn"] == ["kp_pitch", "waist_pitch_kp"]
+    with (root / "stages/02-learn/evaluations.csv").open() as f:
+        header = next(csv.reader(f))
+    assert header[11:13] == ["kp_pitch", "waist_pitch_kp"]
+    sel = json.loads((root / "stages/02-learn/selection.json").read_text())
+    learned = sel["ranking"][0]["learned"]
+    assert res.stages[1].learned == learned and len(sel["ranking"][0]["genome"]) == 9
+    # The next stage walks with the learned gains but searches the nine genes only.
+    cfg3 = json.loads((root / "stages/03-after/config.json").read_text())
+    assert len(cfg3["optimizer_options"]["x0"]) == 9 and "learn" not in cfg3["experiment"]
+    assert cfg3["experiment"]["controller"]["balance"]["kp_pitch"] == learned["kp_pitch"]
+    assert (
+        cfg3["experiment"]["controller"]["waist"]["gains"]["waist_pitch"][0]
+        == (learned["waist_pitch_kp"])
+    )
+    best = json.loads((root / "best.json").read_text())
+    assert best["learned"] == learned
+    assert best["experiment"]["controller"]["balance"]["kp_pitch"] == learned["kp_pitch"]

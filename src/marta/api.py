@@ -20,7 +20,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -643,6 +643,7 @@ def train(
     init_genome: Gait | str | os.PathLike[str] | Sequence[float] | None = None,
     sigma0: float | None = None,
     options: Mapping[str, Any] | None = None,
+    learn: str | Sequence[str] | None = None,
     backend: str = "process",
     workers: int | None = None,
     ray_address: str | None = None,
@@ -668,6 +669,9 @@ def train(
         sigma0: CMA-ES initial step in bound-normalised units.
         options: Other optimizer options, e.g. ``{"crossover": "sbx", "mutation":
             "polynomial"}`` for the GA (see each optimizer's class); recorded in config.json.
+        learn: Gains learned beside the genome (`marta.experiments.LEARNABLE` names, or
+            ``"balance"``, ``"all"``); they start from the experiment's values and end in
+            best.json's experiment.
         backend: "serial", "process" or "ray" (does not change the result).
         workers: Workers (does not change the result).
         ray_address: An existing Ray cluster.
@@ -694,9 +698,30 @@ def train(
         seed=seed,
         gains=gains,
         optimizer_options=options,
+        learn=learn,
     )
+    cfg = replace(cfg, optimizer_options=extend_start(cfg.experiment, cfg.optimizer_options))
     run = Run.create(out, cfg, force=force, execution=execution.record())
     return _run_training(run, execution, progress, say or _quiet)
+
+
+def extend_start(exp: Experiment, options: Mapping[str, Any]) -> dict[str, Any]:
+    """Start genomes (``x0``, ``initial_population``) extended by `exp`'s learned gains.
+
+    Nine-gene starts get `Experiment.extend`'s values after their genes; longer ones are
+    already search vectors.
+    """
+    from marta.control.tfs import LOWER
+
+    def ext(g: Sequence[float]) -> list[float]:
+        return exp.extend(g).tolist() if len(g) == len(LOWER) else list(g)
+
+    out = dict(options)
+    if exp.learn and "x0" in out:
+        out["x0"] = ext(out["x0"])
+    if exp.learn and "initial_population" in out:
+        out["initial_population"] = [ext(g) for g in out["initial_population"]]
+    return out
 
 
 def _init_options(

@@ -273,6 +273,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                 ("--eta-c", args.eta_c),
                 ("--eta-m", args.eta_m),
                 ("--dedupe", True if args.dedupe else None),
+                ("--learn", args.learn),
             )
             if value is not None
         ]
@@ -327,6 +328,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         init_genome=args.init_genome,
         sigma0=args.sigma0,
         options=options,
+        learn=args.learn,
         backend=args.backend,
         workers=args.workers,
         ray_address=args.ray_address,
@@ -778,6 +780,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument(
         "--dedupe", action="store_true", help="GA: re-mutate children that copy a population member"
+    )
+    s.add_argument(
+        "--learn",
+        default=None,
+        help="gains learned beside the genome, comma-separated: balance (the 8 walking-"
+        "balance gains), all, or names (kp_pitch, ..., waist_pitch_kp); they start from the "
+        "experiment's values and end in best.json's experiment",
     )
     s.add_argument("--out", required=True, help="the run (or recipe) directory")
     s.add_argument(

@@ -20,14 +20,20 @@ import math
 import os
 import platform
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from marta import __version__
 from marta.errors import MartaInputError
-from marta.experiments import Experiment, experiment_from_dict, get_experiment, load_gains_file
+from marta.experiments import (
+    Experiment,
+    experiment_from_dict,
+    get_experiment,
+    load_gains_file,
+    parse_learn,
+)
 from marta.fitness import fitness_of
 
 #: The thesis's GA budget (§6.4.1): a population of 100 over 80 generations.
@@ -42,17 +48,18 @@ MAX_POPULATION = 100_000
 MAX_SEED = 2**63
 
 
-def cma_default_population() -> int:
+def cma_default_population(extra: int = 0) -> int:
     """CMA-ES's population when none is given: pycma's ``4 + floor(3 ln dim)``.
 
-    ``dim`` is the number of genes of the TFS genome (Table 6: 9 genes, so 10). The GA's
-    population of 100 (the thesis's) is ten times that, which slows CMA-ES's adaptation
-    per evaluation (see ``benchmarks/ga_operators.py``).
+    ``dim`` is the number of genes of the TFS genome (Table 6: 9 genes, so 10) plus `extra`
+    learned gains (`Experiment.learn`). The GA's population of 100 (the thesis's) is ten
+    times that, which slows CMA-ES's adaptation per evaluation (see
+    ``benchmarks/ga_operators.py``).
     """
     from marta.control.tfs import LOWER
     from marta.optim.cmaes import default_population
 
-    return default_population(len(LOWER))
+    return default_population(len(LOWER) + extra)
 
 
 @dataclass(frozen=True)
@@ -244,13 +251,13 @@ class TrainConfig:
 
     def make_optimizer(self) -> Any:
         """A fresh optimizer for this run (`marta.optim.Optimizer`)."""
-        from marta.control.tfs import LOWER, UPPER
         from marta.optim import make_optimizer
 
+        lower, upper = self.experiment.search_bounds()
         return make_optimizer(
             self.optimizer,
-            LOWER,
-            UPPER,
+            lower,
+            upper,
             seed=self.seed,
             population=self.population,
             generations=self.generations,
@@ -322,6 +329,7 @@ def resolve(
     seed: int = DEFAULT_SEED,
     gains: str | os.PathLike[str] | Mapping[str, Any] | None = None,
     optimizer_options: Mapping[str, Any] | None = None,
+    learn: str | Sequence[str] | None = None,
 ) -> TrainConfig:
     """Merge registry defaults, a preset and explicit values into one `TrainConfig`.
 
@@ -340,11 +348,15 @@ def resolve(
         seed: Run seed, in [0, 2**63).
         gains: Waist gains file or mapping (see `resolve_experiment`).
         optimizer_options: Extra options of the optimizer.
+        learn: Gains to learn beside the genome (`experiments.LEARNABLE` names or groups,
+            e.g. ``"balance"``); None keeps the experiment's `learn`.
 
     Raises:
         MartaInputError: an unknown name or a value out of range (named).
     """
     exp, gains_file = resolve_experiment(experiment, gains)
+    if learn is not None:
+        exp = replace(exp, learn=parse_learn(learn))
     if preset is None:
         p = Preset()
     elif preset in PRESETS:
@@ -360,7 +372,7 @@ def resolve(
         )
 
     if optimizer == "cma":
-        pop = population if population is not None else cma_default_population()
+        pop = population if population is not None else cma_default_population(len(exp.learn))
     else:
         pop = pick(population, p.population, DEFAULT_POPULATION)
     return TrainConfig(

@@ -8,14 +8,17 @@ travel to worker processes and into `config.json`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from marta.control.ankle import AnkleConfig
-from marta.control.balance import BalanceConfig
+from marta.control.balance import GAIN_BOUNDS, BalanceConfig
 from marta.control.decoupled import ControllerConfig
+from marta.control.tfs import LOWER, UPPER
 from marta.control.waist import TABLE7_GAINS, WaistConfig
 from marta.errors import MartaInputError
 from marta.schemas import GAINS, read_json, validate
@@ -39,6 +42,42 @@ THESIS_PERTURBATION = PerturbationConfig(
 )
 
 _ALL_PID = {"waist_yaw": "PID", "waist_roll": "PID", "waist_pitch": "PID"}
+
+#: Gains a search may learn beside the nine TFS genes (a genome extension, `Experiment.learn`),
+#: with their bounds: the walking-balance gains (`control.balance.GAIN_BOUNDS`) and the
+#: waist pitch kp [rad/rad] (its ki, kd stay). The thesis tunes the waist on the standing
+#: robot and asks, as future work, for a waist improved on the walking one: this is that.
+LEARNABLE: dict[str, tuple[float, float]] = {**GAIN_BOUNDS, "waist_pitch_kp": (0.3, 6.0)}
+#: Shorthands of `--learn`: ``balance`` (the eight balance gains), ``all``.
+LEARN_GROUPS: dict[str, tuple[str, ...]] = {
+    "balance": tuple(GAIN_BOUNDS),
+    "all": tuple(LEARNABLE),
+}
+
+
+def parse_learn(names: str | Sequence[str] | None) -> tuple[str, ...]:
+    """Learnable gain names from a list or a comma-separated string (groups expanded).
+
+    Raises:
+        MartaInputError: an unknown or repeated name (the allowed ones are listed).
+    """
+    if names is None:
+        return ()
+    items = [n.strip() for n in names.split(",")] if isinstance(names, str) else list(names)
+    out: list[str] = []
+    for n in items:
+        if not isinstance(n, str) or not n:
+            continue
+        for m in LEARN_GROUPS.get(n, (n,)):
+            if m not in LEARNABLE:
+                raise MartaInputError(
+                    f"learn: {m!r} is not learnable; allowed: "
+                    f"{', '.join([*LEARN_GROUPS, *LEARNABLE])}"
+                )
+            if m in out:
+                raise MartaInputError(f"learn: {m!r} is named twice")
+            out.append(m)
+    return tuple(out)
 
 
 _SCENE_KINDS = ("flat", "slope", "bumps", "contact")
@@ -157,6 +196,9 @@ class Experiment:
         thesis: Where the thesis describes it.
         conditions: Floors and disturbances the trials cycle through (trial i of a genome
             walks ``conditions[i % len(conditions)]``); empty: the flat floor throughout.
+        learn: Gains (`LEARNABLE` names) a search learns beside the TFS genome: its search
+            vector is the nine genes, then these, in this order (`split`, `extend`). The
+            values in `controller` are where a search starts and what a replay uses.
     """
 
     name: str
@@ -168,6 +210,60 @@ class Experiment:
     perturbation: PerturbationConfig = field(default_factory=lambda: THESIS_PERTURBATION)
     thesis: str = ""
     conditions: tuple[TrialCondition, ...] = ()
+    learn: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "learn", parse_learn(tuple(self.learn)))
+
+    # ------------------------------------------------------------ genome extension
+    def learned_values(self) -> dict[str, float]:
+        """The current value of each `learn` gain."""
+        b = self.controller.balance
+        kp = self.controller.waist.gain("waist_pitch")[0]
+        return {n: float(kp if n == "waist_pitch_kp" else getattr(b, n)) for n in self.learn}
+
+    def with_learned(self, values: Mapping[str, float]) -> Experiment:
+        """A copy with some learnable gains set (`LEARNABLE` names; `learn` unchanged)."""
+        values = dict(values)
+        exp = self
+        kp = values.pop("waist_pitch_kp", None)
+        if kp is not None:
+            _, ki, kd = self.controller.waist.gain("waist_pitch")
+            exp = exp.with_gains({"waist_pitch": (float(kp), ki, kd)})
+        if values:
+            parse_learn(tuple(values))
+            bal = replace(exp.controller.balance, **{k: float(v) for k, v in values.items()})
+            exp = replace(exp, controller=replace(exp.controller, balance=bal))
+        return exp
+
+    def search_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of the search vector: Table 6's, then `learn`'s."""
+        lo = [LEARNABLE[n][0] for n in self.learn]
+        hi = [LEARNABLE[n][1] for n in self.learn]
+        return np.concatenate([LOWER, lo]), np.concatenate([UPPER, hi])
+
+    def split(self, x: Sequence[float] | np.ndarray) -> tuple[np.ndarray, Experiment]:
+        """The TFS genome and the experiment a search vector stands for.
+
+        Raises:
+            ValueError: `x` is not 9 + len(learn) long.
+        """
+        x = np.asarray(x, dtype=np.float64)
+        n = len(LOWER)
+        if x.shape != (n + len(self.learn),):
+            raise ValueError(f"search vector of length {x.size}, expected {n + len(self.learn)}")
+        if not self.learn:
+            return x, self
+        return x[:n], self.with_learned(dict(zip(self.learn, x[n:].tolist(), strict=True)))
+
+    def extend(self, genome: Sequence[float] | np.ndarray) -> np.ndarray:
+        """The search vector of a TFS genome with this experiment's current learnable gains.
+
+        The gains are clipped into `LEARNABLE`'s bounds.
+        """
+        vals = [min(max(v, LEARNABLE[k][0]), LEARNABLE[k][1])
+                for k, v in self.learned_values().items()]  # fmt: skip
+        return np.concatenate([np.asarray(genome, dtype=np.float64), vals])
 
     def condition(self, trial: int) -> TrialCondition | None:
         """The condition of trial `trial` of a genome (None: the flat floor)."""
@@ -197,6 +293,8 @@ class Experiment:
         }
         if self.conditions:  # only when set, so older experiments keep their hash
             d["conditions"] = [c.to_dict() for c in self.conditions]
+        if self.learn:  # likewise
+            d["learn"] = list(self.learn)
         return d
 
 
@@ -223,6 +321,7 @@ def experiment_from_dict(d: Mapping[str, Any]) -> Experiment:
         perturbation=PerturbationConfig.from_dict(d["perturbation"]),
         thesis=d.get("thesis", ""),
         conditions=tuple(TrialCondition.make(**c) for c in d.get("conditions", [])),
+        learn=parse_learn(d.get("learn") or ()),
     )
 
 

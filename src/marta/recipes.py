@@ -36,8 +36,9 @@ from typing import Any
 import numpy as np
 
 from marta.atomic import atomic_write_json
-from marta.config import TrainConfig, check_seed, resolve, versions
+from marta.config import TrainConfig, check_seed, resolve, resolve_experiment, versions
 from marta.errors import MartaInputError
+from marta.experiments import parse_learn
 from marta.gait import GAIT_FORMAT
 from marta.rundir import (
     BEST,
@@ -90,6 +91,9 @@ class Stage:
             that found no walker).
         restart_min_up: Least fraction of re-test trials the pick must stay up in.
         restart_min_dx_m: Least mean forward distance of the pick's re-test [m].
+        learn: Gains the stage learns beside the genome (`Experiment.learn`: the
+            walking-balance gains, the waist pitch kp). They start from the previous
+            pick's (or the experiment's) values, and later stages keep what was learned.
     """
 
     name: str
@@ -110,6 +114,7 @@ class Stage:
     max_restarts: int = 0
     restart_min_up: float = 0.5
     restart_min_dx_m: float = 0.5
+    learn: tuple[str, ...] = ()
 
     def accepts(self, outcome: StageOutcome) -> bool:
         """Whether a finished attempt's pick is good enough to go on (no restart).
@@ -149,6 +154,7 @@ class Stage:
             "max_restarts": self.max_restarts,
             "restart_min_up": self.restart_min_up,
             "restart_min_dx_m": self.restart_min_dx_m,
+            "learn": list(self.learn),
         }
 
 
@@ -189,7 +195,14 @@ class Recipe:
         """
         try:
             stages = tuple(
-                Stage(**{**s, "options": dict(s.get("options") or {})}) for s in d["stages"]
+                Stage(
+                    **{
+                        **s,
+                        "options": dict(s.get("options") or {}),
+                        "learn": tuple(s.get("learn") or ()),
+                    }
+                )
+                for s in d["stages"]
             )
             return cls(d["name"], d["description"], stages, bool(d["bar"]), int(d["bar_trials"]))
         except (KeyError, TypeError, ValueError) as e:
@@ -323,8 +336,20 @@ def stage_dir(root: Path, index: int, stage: Stage, attempt: int = 0) -> Path:
     return root / STAGES / f"{index + 1:02d}-{stage.name}{suffix}"
 
 
-def stage_config(stage: Stage, seed: int, pick: Sequence[float] | None) -> TrainConfig:
+def stage_config(
+    stage: Stage,
+    seed: int,
+    pick: Sequence[float] | None,
+    learned: Mapping[str, float] | None = None,
+) -> TrainConfig:
     """The resolved configuration of a stage, started from `pick` (None: at random).
+
+    Args:
+        stage: The stage.
+        seed: Its training seed.
+        pick: The nine genes it starts from (None: a random population).
+        learned: Gains learned by earlier stages (`Experiment.learn` names), set in the
+            stage's experiment; where the stage learns them too, they are its start.
 
     Raises:
         MartaInputError: a stage that needs a start has none, or bad stage values.
@@ -334,8 +359,10 @@ def stage_config(stage: Stage, seed: int, pick: Sequence[float] | None) -> Train
             f"stage {stage.name}: select_by = {stage.select_by!r}; allowed: trials_up, fitness"
         )
     options = dict(stage.options)
+    exp, _ = resolve_experiment(stage.experiment)
+    exp = replace(exp.with_learned(learned or {}), learn=parse_learn(stage.learn))
     if pick is not None:
-        genome = [float(v) for v in pick]
+        genome = exp.extend([float(v) for v in pick]).tolist()
         if stage.optimizer == "cma":
             options |= {"x0": genome, "sigma0": stage.sigma0 if stage.sigma0 else 0.05}
         elif stage.optimizer == "ga":
@@ -345,7 +372,7 @@ def stage_config(stage: Stage, seed: int, pick: Sequence[float] | None) -> Train
     elif stage.sigma0 is not None:
         options |= {"sigma0": stage.sigma0}
     return resolve(
-        stage.experiment,
+        exp,
         optimizer=stage.optimizer,
         fitness=stage.fitness,
         population=stage.population,
@@ -429,6 +456,7 @@ class StageOutcome:
         best_fitness: Its run's best training fitness.
         retest: The pick's re-test figures (trials up, of, mean dx [m]), if any.
         attempts: Attempts it took (1 + restarts).
+        learned: Gains learned up to this stage (`Experiment.learn` names) [rad/rad...].
     """
 
     index: int
@@ -441,6 +469,7 @@ class StageOutcome:
     best_fitness: float
     retest: dict[str, Any] | None = None
     attempts: int = 1
+    learned: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form."""
@@ -455,6 +484,7 @@ class StageOutcome:
             "wall_seconds": self.wall_seconds,
             "best_fitness": self.best_fitness,
             "retest": self.retest,
+            "learned": self.learned,
         }
 
 
@@ -539,13 +569,14 @@ def _selection(
     from marta.control.tfs import GENE_NAMES
     from marta.evaluation import EvalSpec, make_evaluator
 
+    names = (*GENE_NAMES, *cfg.experiment.learn)  # the search vector's columns
     with (run_path / EVALUATIONS).open(newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
     rows.sort(key=lambda r: (-float(r["fitness"]), int(r["genome_id"])))
     cands: list[dict[str, Any]] = []
     seen: set[tuple[float, ...]] = set()
     for r in rows:
-        g = tuple(float(r[n]) for n in GENE_NAMES)
+        g = tuple(float(r[n]) for n in names)
         if g not in seen:
             seen.add(g)
             cands.append({"genome_id": int(r["genome_id"]), "fitness": float(r["fitness"]), "g": g})
@@ -568,7 +599,16 @@ def _selection(
         ranking.append(
             {
                 "genome_id": c["genome_id"],
-                "genome": dict(zip(GENE_NAMES, c["g"], strict=True)),
+                "genome": dict(zip(GENE_NAMES, c["g"], strict=False)),
+                **(
+                    {
+                        "learned": dict(
+                            zip(names[len(GENE_NAMES) :], c["g"][len(GENE_NAMES) :], strict=True)
+                        )
+                    }
+                    if cfg.experiment.learn
+                    else {}
+                ),  # fmt: skip
                 "training_fitness": c["fitness"],
                 "selection_fitness": float(res.fitness) if ok else None,
                 "trials_up": sum(not t["fell"] for t in res.trials) if ok else 0,
@@ -600,7 +640,10 @@ def _write_status(root: Path, state: str, stage: int) -> None:
     atomic_write_json(root / STATUS, {"state": state, "stage": stage, "pid": os.getpid()})
 
 
-def _outcome(index: int, stage: Stage, path: Path) -> StageOutcome:
+def _outcome(
+    index: int, stage: Stage, path: Path, carried: Mapping[str, float] | None = None
+) -> StageOutcome:
+    """A finished attempt's outcome; `carried`: gains earlier stages learned."""
     from marta.control.tfs import GENE_NAMES
     from marta.rundir import RunDir
 
@@ -623,11 +666,12 @@ def _outcome(index: int, stage: Stage, path: Path) -> StageOutcome:
             wall + float(sel["wall_seconds"]),
             best_fit,
             {k: top[k] for k in ("trials_up", "trials", "mean_dx_m", "mean_time_s")},
+            learned={**(carried or {}), **top.get("learned", {})},
         )
     genome = run.best["genome"]
     return StageOutcome(
         index, stage.name, path, [float(genome[n]) for n in GENE_NAMES], BEST, evals, wall,
-        best_fit,
+        best_fit, learned={**(carried or {}), **run.best.get("learned", {})},
     )  # fmt: skip
 
 
@@ -649,7 +693,8 @@ def _final_gait(
     return {
         "format": GAIT_FORMAT,
         "genome": dict(zip(GENE_NAMES, last.pick, strict=True)),
-        "experiment": cfg.experiment.to_dict(),
+        "experiment": cfg.experiment.with_learned(last.learned).to_dict(),
+        **({"learned": last.learned} if last.learned else {}),
         "fitness_name": cfg.fitness,
         "retest": last.retest,
         "provenance": {
@@ -681,12 +726,13 @@ def _train_stage(
     execution: Any,
     progress: bool,
     say: Say,
+    learned: Mapping[str, float] | None = None,
 ) -> None:
     """Train (or resume) one attempt of a stage, then re-test its fittest genomes."""
     from marta.api import _run_training
     from marta.runs import Run
 
-    cfg = stage_config(st, stage_seed(seed, i, 0, attempt), pick)
+    cfg = stage_config(st, stage_seed(seed, i, 0, attempt), pick, learned)
     again = f", restart {attempt}" if attempt else ""
     say(f"stage {i + 1}/{len(recipe.stages)}: {st.name}{again} ({st.description})")
     if (path / CONFIG).is_file():
@@ -802,12 +848,15 @@ def run_recipe(
             current = i
             _write_status(root, "running", i)
             pick = outcomes[-1].pick if outcomes else None
+            carried = outcomes[-1].learned if outcomes else {}
             attempts: list[StageOutcome] = []
             for attempt in range(st.max_restarts + 1):
                 path = stage_dir(root, i, st, attempt)
                 if not _stage_done(st, path):
-                    _train_stage(recipe, i, st, attempt, seed, pick, path, execution, progress, say)
-                attempts.append(_outcome(i, st, path))
+                    _train_stage(
+                        recipe, i, st, attempt, seed, pick, path, execution, progress, say, carried
+                    )
+                attempts.append(_outcome(i, st, path, carried))
                 if st.accepts(attempts[-1]):
                     break
                 if attempt < st.max_restarts:

@@ -22,6 +22,7 @@ import json
 import math
 import os
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -58,12 +59,18 @@ HISTORY_COLUMNS: tuple[str, ...] = (
 TRIAL_COLUMNS: tuple[str, ...] = ("seed", "dx_m", "dy_m", "time_s", "fell", "fitness")
 
 
-def evaluation_columns(trials: int) -> list[str]:
-    """The header of evaluations.csv for `trials` trials per genome."""
+def evaluation_columns(trials: int, learn: Sequence[str] = ()) -> list[str]:
+    """The header of evaluations.csv for `trials` trials per genome.
+
+    Args:
+        trials: Trials per genome.
+        learn: Learned gains after the genes (`Experiment.learn`), one column each.
+    """
     h = [
         "generation",
         "genome_id",
         *GENE_NAMES,
+        *learn,
         "fitness",
         "status",
         "attempts",

@@ -349,7 +349,9 @@ class Run:
             raise MartaInputError(f"{ck_file}: best = {best!r:.60} is not a best genome record")
         run.best = best
         run.history = _read_rows(path / HISTORY, done, list(HISTORY_COLUMNS))
-        run.eval_rows = _read_rows(path / EVALUATIONS, n_eval, evaluation_columns(config.trials))
+        run.eval_rows = _read_rows(
+            path / EVALUATIONS, n_eval, evaluation_columns(config.trials, config.experiment.learn)
+        )
         _clean_temps(path)
         if generations is not None:
             raw = read_json_object(path / CONFIG)
@@ -406,10 +408,12 @@ class Run:
         if self.best is None:
             return {}
         rec = {k: v for k, v in self.best.items() if k not in ("experiment", "gains")}
+        # Learned gains go into the gait's experiment: a replay needs no search vector.
+        exp = self.config.experiment.with_learned(rec.get("learned", {}))
         return {
             "format": GAIT_FORMAT,
             "genome": rec.pop("genome"),
-            "experiment": self.config.experiment.to_dict(),
+            "experiment": exp.to_dict(),
             "fitness_name": self.config.fitness,
             **rec,
         }
@@ -448,8 +452,10 @@ class Run:
                 row += [""] * 6
         self.eval_rows.append(row)
         if r.status == "ok" and (self.best is None or r.fitness > self.best["fitness"]):
+            tfs_genome, exp = self.config.experiment.split(genome)
             self.best = {
-                "genome": genome_to_dict(genome),
+                "genome": genome_to_dict(tfs_genome),
+                **({"learned": exp.learned_values()} if exp.learn else {}),
                 "fitness": float(r.fitness),
                 "fitness_name": self.config.fitness,
                 "genome_id": r.genome_id,
@@ -486,7 +492,11 @@ class Run:
     def _commit(self, gen: int) -> None:
         p = self.path
         atomic_write_text(
-            p / EVALUATIONS, _csv_text(evaluation_columns(self.config.trials), self.eval_rows)
+            p / EVALUATIONS,
+            _csv_text(
+                evaluation_columns(self.config.trials, self.config.experiment.learn),
+                self.eval_rows,
+            ),
         )
         atomic_write_text(p / HISTORY, _csv_text(list(HISTORY_COLUMNS), self.history))
         if self.best is not None:

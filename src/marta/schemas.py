@@ -17,6 +17,7 @@ import jsonschema
 from jsonschema.exceptions import ValidationError
 
 from marta import robot
+from marta.control.balance import GAIN_BOUNDS
 from marta.control.tfs import GENES
 from marta.errors import MartaInputError
 
@@ -109,6 +110,11 @@ EXPERIMENT: dict[str, Any] = {
             },
         },
         "thesis": {"type": "string"},
+        "learn": {
+            "type": "array",
+            "items": {"enum": [*GAIN_BOUNDS, "waist_pitch_kp"]},
+            "uniqueItems": True,
+        },
     },
     "required": [
         "name",

@@ -155,7 +155,8 @@ def evaluate_genome(
     """Run all trials of one genome (in whichever process calls it)."""
     if faults is not None:
         faults.apply(genome_id, attempt)
-    g = np.asarray(genome, dtype=np.float64)
+    # The search vector may carry learned gains after the nine genes (Experiment.learn).
+    g, exp = spec.experiment.split(np.asarray(genome, dtype=np.float64))
     trials = []
     for i in range(spec.trials):
         condition = spec.experiment.condition(i)
@@ -163,7 +164,7 @@ def evaluate_genome(
         seed = trial_seed(spec.run_seed, genome_id, i)
         stratum = trial_stratum(spec.run_seed, genome_id, i, spec.trials)
         push = None if condition is None else condition.push_tuple()
-        r = run_trial(spec.experiment, g, seed, spec.seconds, sim=sim, stratum=stratum, push=push)
+        r = run_trial(exp, g, seed, spec.seconds, sim=sim, stratum=stratum, push=push)
         trials.append(r.to_dict())
         if r.status != "ok":
             return EvalResult(genome_id, math.nan, trials, "diverged", r.error, attempt)
