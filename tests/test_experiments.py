@@ -128,3 +128,12 @@ def test_learn_round_trips_and_is_absent_from_old_experiments_json():
     assert experiment_from_dict(exp.to_dict()) == exp
     with pytest.raises(MartaInputError, match="not learnable"):
         experiment_from_dict({**exp.to_dict(), "learn": ["nope"]})
+
+
+def test_toe_mode_round_trips_and_reaches_the_simulator():
+    plain = get_experiment("ROBUST-B")
+    assert "toe" not in plain.to_dict()
+    exp = replace(plain, toe="compliant")
+    assert experiment_from_dict(exp.to_dict()) == exp and exp.sim_config().toe == "compliant"
+    with pytest.raises(MartaInputError, match="toe = 'x'"):
+        replace(plain, toe="x")

@@ -207,3 +207,21 @@ def test_bad_stratum():
         Stratum(4, 4, 0)
     with pytest.raises(MartaInputError, match="stratified"):
         PerturbationConfig(stratified="yes")
+
+
+@pytest.mark.parametrize("toe, scale", [("driven", 1.0), ("compliant", 0.1), ("free", 0.0)])
+def test_toe_mode_scales_only_the_toe_servos(toe, scale):
+    plain, s = Simulator(SimConfig()), Simulator(SimConfig(toe=toe))
+    for sim in (plain, s):
+        sim.reset(seed=3)
+    toes = [robot.JOINTS.index(j) for j in ("left_toe_pitch", "right_toe_pitch")]
+    kp0, kp = plain.model.actuator_gainprm[:, 0], s.model.actuator_gainprm[:, 0]
+    assert np.allclose(kp[toes], scale * kp0[toes])
+    others = [i for i in range(robot.DOF) if i not in toes]
+    assert np.array_equal(kp[others], kp0[others])
+    assert np.array_equal(s.model.actuator_biasprm[:, 1], -kp)
+
+
+def test_bad_toe_mode_names_the_allowed_ones():
+    with pytest.raises(MartaInputError, match="toe = 'loose'; allowed: driven, compliant, free"):
+        SimConfig(toe="loose")

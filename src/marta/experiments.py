@@ -199,6 +199,7 @@ class Experiment:
         learn: Gains (`LEARNABLE` names) a search learns beside the TFS genome: its search
             vector is the nine genes, then these, in this order (`split`, `extend`). The
             values in `controller` are where a search starts and what a replay uses.
+        toe: The toe joints' mode (`marta.sim.TOE_MODES`: driven, compliant, free).
     """
 
     name: str
@@ -211,9 +212,11 @@ class Experiment:
     thesis: str = ""
     conditions: tuple[TrialCondition, ...] = ()
     learn: tuple[str, ...] = ()
+    toe: str = "driven"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "learn", parse_learn(tuple(self.learn)))
+        SimConfig(toe=self.toe)  # checks the mode
 
     # ------------------------------------------------------------ genome extension
     def learned_values(self) -> dict[str, float]:
@@ -271,7 +274,7 @@ class Experiment:
 
     def sim_config(self, latency_s: float = 0.0) -> SimConfig:
         """Simulator settings of this experiment (with an actuator latency [s])."""
-        return SimConfig(perturbation=self.perturbation, latency_s=latency_s)
+        return SimConfig(perturbation=self.perturbation, latency_s=latency_s, toe=self.toe)
 
     def with_gains(self, gains: dict[str, tuple[float, float, float]]) -> Experiment:
         """A copy with some waist gains replaced (modes unchanged)."""
@@ -295,6 +298,8 @@ class Experiment:
             d["conditions"] = [c.to_dict() for c in self.conditions]
         if self.learn:  # likewise
             d["learn"] = list(self.learn)
+        if self.toe != "driven":  # likewise
+            d["toe"] = self.toe
         return d
 
 
@@ -322,6 +327,7 @@ def experiment_from_dict(d: Mapping[str, Any]) -> Experiment:
         thesis=d.get("thesis", ""),
         conditions=tuple(TrialCondition.make(**c) for c in d.get("conditions", [])),
         learn=parse_learn(d.get("learn") or ()),
+        toe=d.get("toe", "driven"),
     )
 
 
@@ -426,6 +432,30 @@ def _robust_l() -> Experiment:
         "(and one flat trial without)",
         conditions=LATENCY_CONDITIONS,
         trials=len(LATENCY_CONDITIONS),
+    )
+
+
+#: ROBUST-M's trials: every `DISTURBANCE_CONDITIONS` condition once, then 20 ms of latency
+#: added to the uphill slope, a second bump layout and the two sideways pushes, the cells
+#: where latency cost gaits most (RESULTS §12). Under ROBUST-L (latency in every disturbed
+#: trial) gaits slowed and lost bumps; under ROBUST-D (latency once) they lost latency.
+MIXED_CONDITIONS: tuple[TrialCondition, ...] = (
+    *DISTURBANCE_CONDITIONS,
+    replace(DISTURBANCE_CONDITIONS[1], latency_ms=20.0),
+    TrialCondition.make({"kind": "bumps", "height_mm": 5.0, "seed": 502}, latency_ms=20.0),
+    replace(DISTURBANCE_CONDITIONS[8], latency_ms=20.0),
+    replace(DISTURBANCE_CONDITIONS[9], latency_ms=20.0),
+)
+
+
+def _robust_m() -> Experiment:
+    return replace(
+        _robust_d(),
+        name="ROBUST-M",
+        description="ours: ROBUST-D's 11 trials plus 20 ms of latency on an uphill slope, a "
+        "second bump layout and the sideways pushes (15 trials)",
+        conditions=MIXED_CONDITIONS,
+        trials=len(MIXED_CONDITIONS),
     )
 
 
@@ -535,6 +565,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         _robust_b(),
         _robust_d(),
         _robust_l(),
+        _robust_m(),
     )
 }
 

@@ -269,6 +269,22 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 select_top=8,
                 select_trials=11,
             ),
+            Stage(
+                "tune",
+                "CMA-ES over the genome and its balance and waist gains (a genome extension) "
+                "under ROBUST-M: latency on the cells it broke",
+                "ROBUST-M",
+                "cma",
+                generations=12,
+                trials=15,
+                seconds=20.0,
+                # Smaller still: over the 18-D vector, 0.02 dropped the mean of ten samples
+                # around a ROBUST-D pick from 364 to 73 (0.005: 309; RESULTS §12).
+                sigma0=0.008,
+                select_top=8,
+                select_trials=30,
+                learn=("all",),
+            ),
         ),
     )
 
@@ -278,7 +294,8 @@ RECIPES: dict[str, Recipe] = {
         "robust",
         _GA_EXPLORE,
         "random population -> the thesis's GA, restarted until its pick walks -> CMA-ES "
-        "walks -> CMA-ES under disturbances -> the bar",
+        "walks -> CMA-ES under disturbances -> CMA-ES with the balance gains learned -> "
+        "the bar",
     ),
     "robust-qd": _robust(
         "robust-qd",
@@ -398,6 +415,23 @@ def start_record(recipe: Recipe, seed: int) -> dict[str, Any]:
         },
         "note": "drawn by the optimizer from its seed, uniformly within every gene's "
         "bounds (Table 6); no genome is given (no --init-genome)",
+    }
+
+
+def recipe_doc(recipe: Recipe, seed: int, root: Path) -> dict[str, Any]:
+    """The content of a new recipe directory's recipe.json."""
+    return {
+        "format": RECIPE_FORMAT,
+        "recipe": recipe.to_dict(),
+        "seed": seed,
+        "start": start_record(recipe, seed),
+        "stage_seeds": [stage_seed(seed, i) for i in range(len(recipe.stages))],
+        "stage_dirs": [
+            stage_dir(root, i, st).relative_to(root).as_posix()
+            for i, st in enumerate(recipe.stages)
+        ],
+        "versions": versions(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
 
 
@@ -824,22 +858,7 @@ def run_recipe(
         for i, st in enumerate(recipe.stages):  # every stage resolves before anything runs
             stage_config(st, stage_seed(seed, i), None if i == 0 else centre).make_optimizer()
         lock = claim_directory(root, force, check_replaceable_recipe, "marta recipe")
-        atomic_write_json(
-            root / RECIPE,
-            {
-                "format": RECIPE_FORMAT,
-                "recipe": recipe.to_dict(),
-                "seed": seed,
-                "start": start_record(recipe, seed),
-                "stage_seeds": [stage_seed(seed, i) for i in range(len(recipe.stages))],
-                "stage_dirs": [
-                    stage_dir(root, i, st).relative_to(root).as_posix()
-                    for i, st in enumerate(recipe.stages)
-                ],
-                "versions": versions(),
-                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            },
-        )
+        atomic_write_json(root / RECIPE, recipe_doc(recipe, seed, root))
     outcomes: list[StageOutcome] = []
     bar_doc: dict[str, Any] | None = None
     current = 0

@@ -110,6 +110,7 @@ EXPERIMENT: dict[str, Any] = {
             },
         },
         "thesis": {"type": "string"},
+        "toe": {"enum": ["driven", "compliant", "free"]},
         "learn": {
             "type": "array",
             "items": {"enum": [*GAIN_BOUNDS, "waist_pitch_kp"]},

@@ -55,6 +55,11 @@ _FATAL_WARNINGS = (
 )
 
 
+#: Toe-joint modes (`SimConfig.toe`) -> scale of the toe servos' stiffness.
+TOE_COMPLIANT_SCALE = 0.1
+TOE_MODES: dict[str, float] = {"driven": 1.0, "compliant": TOE_COMPLIANT_SCALE, "free": 0.0}
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Simulator settings.
@@ -66,6 +71,9 @@ class SimConfig:
         quantize_encoders: Round joint angles to the servo's 4096 steps/rev.
         latency_s: Actuator latency: commanded targets reach the servos this much later [s],
             a whole multiple of `sim_dt` (a servo bus's write, read and filtering).
+        toe: The toe joints (thesis future work): "driven" (the servo holds its target,
+            the default), "compliant" (servo stiffness x`TOE_COMPLIANT_SCALE`: a spring
+            around the target) or "free" (stiffness 0: only the joint's own damping).
     """
 
     sim_dt: float = robot.SIM_DT_S
@@ -73,8 +81,11 @@ class SimConfig:
     perturbation: PerturbationConfig = field(default_factory=PerturbationConfig)
     quantize_encoders: bool = True
     latency_s: float = 0.0
+    toe: str = "driven"
 
     def __post_init__(self) -> None:
+        if self.toe not in TOE_MODES:
+            raise MartaInputError(f"toe = {self.toe!r}; allowed: {', '.join(TOE_MODES)}")
         check_range("sim_dt", self.sim_dt, 1e-4, 0.01)
         check_range("ctrl_dt", self.ctrl_dt, self.sim_dt, 0.1)
         ratio = self.ctrl_dt / self.sim_dt
@@ -190,6 +201,8 @@ class Simulator:
         )
         self._nominal_friction = m.geom_friction[:, 0].copy()
         self._nominal_kp = m.actuator_gainprm[:, 0].copy()
+        toes = [robot.JOINTS.index(j) for j in ("left_toe_pitch", "right_toe_pitch")]
+        self._nominal_kp[toes] *= TOE_MODES[self.config.toe]
 
         # Buffers the RobotState views point at, refreshed in place.
         self._t = np.zeros(())

@@ -1,0 +1,87 @@
+"""Start a recipe directory that reuses the finished stages of an earlier one.
+
+When a recipe gains a stage at its end, its earlier stages are unchanged: same stage
+definitions, seeds and starts, hence bit-identical runs (DESIGN.md §5). This script makes
+``NEW`` as ``marta train --recipe NAME --seed S --out NEW`` would, then copies the stage
+directories of ``OLD`` (restarts included) for as long as each one's stage definition and
+resolved ``config.json`` match the current recipe's exactly (the config hash that
+``marta resume`` checks), and stops at the first that does not. ``marta resume NEW`` then
+runs only what is left. Stage wall times stay as recorded, so the recipe's wall time is the
+sum over its stages either way.
+
+Usage:
+    python scripts/recipe_reuse.py runs/recipe/robust_s1 runs/recipe2/robust_s1
+    marta resume runs/recipe2/robust_s1 --workers 2
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from pathlib import Path
+
+from marta.atomic import atomic_write_json
+from marta.config import TrainConfig
+from marta.errors import MartaInputError
+from marta.recipes import (
+    RECIPE,
+    Stage,
+    _outcome,
+    _stage_done,
+    get_recipe,
+    recipe_doc,
+    stage_config,
+    stage_dir,
+    stage_seed,
+)
+from marta.rundir import CONFIG, read_json_object
+
+
+def main(old: Path, new: Path) -> int:
+    """Make `new` from `old`'s reusable stages; returns the exit code."""
+    doc = read_json_object(old / RECIPE)
+    recipe = get_recipe(doc["recipe"]["name"])
+    seed = int(doc["seed"])
+    old_stages = doc["recipe"]["stages"]
+    if new.exists():
+        raise MartaInputError(f"{new} exists; choose a new directory")
+    new.mkdir(parents=True)
+    atomic_write_json(new / RECIPE, recipe_doc(recipe, seed, new))
+    pick, carried = None, {}
+    for i, st in enumerate(recipe.stages):
+        if i >= len(old_stages):
+            break
+        if Stage(**{**old_stages[i], "learn": tuple(old_stages[i].get("learn") or ())}) != st:
+            print(f"stage {i + 1} ({st.name}): definition changed; not reused")
+            break
+        outcome = None
+        for attempt in range(st.max_restarts + 1):
+            src, dst = stage_dir(old, i, st, attempt), stage_dir(new, i, st, attempt)
+            if not _stage_done(st, src):
+                break
+            want = stage_config(st, stage_seed(seed, i, 0, attempt), pick, carried)
+            have = TrainConfig.from_dict(read_json_object(src / CONFIG))
+            if want.result_hash() != have.result_hash():
+                print(f"{src}: its config differs from the current stage's; not reused")
+                break
+            shutil.copytree(src, dst)
+            print(f"reused {src} -> {dst}")
+            outcome = _outcome(i, st, dst, carried)
+            if st.accepts(outcome):
+                break
+        if outcome is None:
+            break
+        pick, carried = outcome.pick, outcome.learned
+    print(f"now: marta resume {new}")
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 3:
+        print(__doc__.split("Usage:")[1].strip(), file=sys.stderr)
+        raise SystemExit(2)
+    try:
+        raise SystemExit(main(Path(sys.argv[1]), Path(sys.argv[2])))
+    except MartaInputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
