@@ -52,4 +52,50 @@ def test_bad_gains_are_named():
         BalanceConfig(kp_pitch=float("nan"))
     with pytest.raises(MartaInputError, match="limit_rad"):
         BalanceConfig(limit_rad=2.0)
-    assert set(GAIN_BOUNDS) <= set(BalanceConfig().to_dict())
+    assert set(GAIN_BOUNDS) <= set(BalanceConfig(floor_pitch=0.1).to_dict())
+
+
+def _standing_state(foot_pitch: float, load: tuple[float, float]):
+    from marta import robot
+    from marta.types import RobotState
+
+    rpy = np.zeros((len(robot.IMUS), 3))
+    rpy[robot.IMU_INDEX["left_foot"], 1] = rpy[robot.IMU_INDEX["right_foot"], 1] = foot_pitch
+    force = np.zeros((2, robot.FOOT_FORCE_SENSORS_PER_FOOT))
+    force[0, 0], force[1, 0] = load
+    z4 = np.zeros((len(robot.IMUS), 4))
+    z3 = np.zeros((len(robot.IMUS), 3))
+    return RobotState(np.zeros(()), np.zeros(robot.DOF), np.zeros(robot.DOF), rpy, z4, z3, z3,
+                      force)  # fmt: skip
+
+
+def test_floor_feed_forward_tilts_the_ankles_by_the_loaded_soles_tilt():
+    from marta import robot
+    from marta.control.balance import BalanceController
+
+    cfg = BalanceConfig(floor_pitch=-0.5, floor_tau_s=0.5)
+    ctl = BalanceController(cfg, 0.5, np.zeros((SWAY_BINS, 4)), 0.01)
+    ank = [robot.JOINT_INDEX[f"{s}_ankle_pitch"] for s in ("left", "right")]
+    out = np.zeros(robot.DOF)
+    ctl.act(_standing_state(-0.05, (20.0, 20.0)), out, 0.0, 1.0)
+    assert np.allclose(out[ank], 0.5 * -0.05)  # the first reading sets the estimate
+    for _ in range(100):  # unloaded feet: the estimate holds
+        out[:] = 0.0
+        ctl.act(_standing_state(0.3, (0.0, 0.0)), out, 0.0, 1.0)
+    assert np.allclose(out[ank], 0.5 * -0.05)
+    for _ in range(300):  # loaded on a new tilt: it follows, low-pass (3 s >> 0.5 s)
+        out[:] = 0.0
+        ctl.act(_standing_state(0.02, (20.0, 20.0)), out, 0.0, 1.0)
+    assert np.allclose(out[ank], 0.5 * 0.02, atol=1e-4)
+    ctl.reset()
+    out[:] = 0.0
+    ctl.act(_standing_state(0.0, (20.0, 20.0)), out, 0.0, 1.0)
+    assert np.allclose(out[ank], 0.0)
+
+
+def test_floor_settings_stay_out_of_old_experiments_json():
+    assert "floor_pitch" not in BalanceConfig(kp_pitch=1.0).to_dict()
+    d = BalanceConfig(floor_pitch=-0.6, floor_tau_s=2.0).to_dict()
+    assert d["floor_pitch"] == -0.6 and BalanceConfig(**d) == BalanceConfig(**d)
+    with pytest.raises(MartaInputError, match="floor_tau_s"):
+        BalanceConfig(floor_tau_s=0.0)

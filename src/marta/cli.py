@@ -785,8 +785,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--learn",
         default=None,
         help="gains learned beside the genome, comma-separated: balance (the 8 walking-"
-        "balance gains), all, or names (kp_pitch, ..., waist_pitch_kp); they start from the "
-        "experiment's values and end in best.json's experiment",
+        "balance feedback gains), floor (floor_pitch, floor_roll: the floor feed-forward), "
+        "all (balance and waist_pitch_kp), or names; they start from the experiment's "
+        "values and end in best.json's experiment",
     )
     s.add_argument("--out", required=True, help="the run (or recipe) directory")
     s.add_argument(

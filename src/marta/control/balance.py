@@ -8,7 +8,10 @@ module adds, on top of the gait's targets:
   slow integral (I, for slopes), applied to the ankles of the feet that carry the weight
   (each foot's share of the pad load);
 * **stepping feedback**: hip pitch and roll offsets of the swing leg from the trunk's error
-  and rate (a capture-point-style foot placement).
+  and rate (a capture-point-style foot placement);
+* **floor feed-forward** from the foot IMUs (the thesis's ANK-02 levels the feet with them
+  on the flat floor): a loaded sole lies on the floor, so its tilt, low-pass filtered, is
+  the floor's slope, and both ankles are offset by a gain times it from the first step.
 
 The error is measured against the gait's **own sway**: the pelvis normally swings a few
 degrees every cycle, and feedback on the raw angles would fight the gait. The sway is a
@@ -30,6 +33,7 @@ from marta.types import RobotState
 #: Phase bins of the sway table (per gait cycle).
 SWAY_BINS = 40
 _PELVIS = robot.IMU_INDEX["pelvis"]
+_FOOT_IMU = (robot.IMU_INDEX["left_foot"], robot.IMU_INDEX["right_foot"])
 _J = robot.JOINT_INDEX
 _ANKLE_PITCH = (_J["left_ankle_pitch"], _J["right_ankle_pitch"])
 _ANKLE_ROLL = (_J["left_ankle_roll"], _J["right_ankle_roll"])
@@ -50,6 +54,11 @@ class BalanceConfig:
         ki_roll: Ankle roll per integrated roll error [rad/(rad·s)].
         step_pitch: Swing hip pitch per (pitch error + 0.1 s x pitch rate) [rad/rad].
         step_roll: Swing hip roll per (roll error + 0.1 s x roll rate) [rad/rad].
+        floor_pitch: Floor feed-forward: both ankles' pitch targets move by
+            −floor_pitch × the estimated floor pitch [rad/rad] (the loaded soles' IMU
+            pitch, low-pass filtered). Which sign helps was measured (RESULTS §13).
+        floor_roll: The same for ankle roll and the floor's roll [rad/rad].
+        floor_tau_s: Time constant of the floor estimate's low-pass filter [s].
         limit_rad: Largest correction of any one joint [rad].
         integral_limit: Largest |integral| of an error [rad·s].
     """
@@ -62,13 +71,16 @@ class BalanceConfig:
     ki_roll: float = 0.0
     step_pitch: float = 0.0
     step_roll: float = 0.0
+    floor_pitch: float = 0.0
+    floor_roll: float = 0.0
+    floor_tau_s: float = 0.3
     limit_rad: float = 0.3
     integral_limit: float = 0.5
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            lo, hi = (0.0, 1.0) if f.name in ("limit_rad", "integral_limit") else (-20.0, 20.0)
+            lo, hi = _SETTING_RANGES.get(f.name, (-20.0, 20.0))
             if (
                 isinstance(v, bool)
                 or not isinstance(v, int | float)
@@ -80,14 +92,28 @@ class BalanceConfig:
     def active(self) -> bool:
         """Whether any gain is non-zero."""
         return any(
-            getattr(self, f.name) != 0.0
-            for f in fields(self)
-            if f.name not in ("limit_rad", "integral_limit")
+            getattr(self, f.name) != 0.0 for f in fields(self) if f.name not in _SETTING_RANGES
         )
 
     def to_dict(self) -> dict[str, float]:
-        """JSON form."""
-        return asdict(self)
+        """JSON form.
+
+        The floor settings appear only when they differ from their defaults, so that
+        older experiments keep their hash.
+        """
+        d = asdict(self)
+        if (self.floor_pitch, self.floor_roll, self.floor_tau_s) == (0.0, 0.0, 0.3):
+            for k in ("floor_pitch", "floor_roll", "floor_tau_s"):
+                d.pop(k)
+        return d
+
+
+#: Settings that are not gains, and their ranges.
+_SETTING_RANGES: dict[str, tuple[float, float]] = {
+    "limit_rad": (0.0, 1.0),
+    "integral_limit": (0.0, 1.0),
+    "floor_tau_s": (0.01, 10.0),
+}
 
 
 #: The gains a search may set, with their bounds (for tuning and genome extensions).
@@ -100,6 +126,8 @@ GAIN_BOUNDS: dict[str, tuple[float, float]] = {
     "ki_roll": (-5.0, 5.0),
     "step_pitch": (-2.0, 2.0),
     "step_roll": (-2.0, 2.0),
+    "floor_pitch": (-2.0, 2.0),
+    "floor_roll": (-2.0, 2.0),
 }
 
 
@@ -123,10 +151,12 @@ class BalanceController:
         self._sway = [tuple(row) for row in sway.tolist()]
         self._dt = ctrl_dt
         self._ip = self._ir = 0.0
+        self._floor: list[float] | None = None
 
     def reset(self) -> None:
-        """Clear the integrals."""
+        """Clear the integrals and the floor estimate."""
         self._ip = self._ir = 0.0
+        self._floor = None
 
     def act(self, state: RobotState, out: np.ndarray, t: float, d_f: float) -> None:
         """Correct `out` in place.
@@ -159,12 +189,35 @@ class BalanceController:
         step_p = c.step_pitch * (ep + 0.1 * wp)
         step_r = c.step_roll * (er + 0.1 * wr)
         lim = c.limit_rad
+        floor_p = floor_r = 0.0
+        if c.floor_pitch != 0.0 or c.floor_roll != 0.0:
+            floor_p, floor_r = self._floor_estimate(state, share, total)
         for side in (0, 1):
             w = share[side]
-            out[_ANKLE_PITCH[side]] += _clip(w * ank_p, lim)
-            out[_ANKLE_ROLL[side]] += _clip(w * ank_r, lim)
+            out[_ANKLE_PITCH[side]] += _clip(w * ank_p - c.floor_pitch * floor_p, lim)
+            out[_ANKLE_ROLL[side]] += _clip(w * ank_r - c.floor_roll * floor_r, lim)
             out[_HIP_PITCH[side]] += _clip((1.0 - w) * step_p, lim)
             out[_HIP_ROLL[side]] += _clip((1.0 - w) * step_r, lim)
+
+    def _floor_estimate(
+        self, state: RobotState, share: tuple[float, float], total: float
+    ) -> tuple[float, float]:
+        """The floor's pitch and roll under the feet [rad], low-pass filtered.
+
+        A loaded sole lies on the floor, so its IMU's tilt is the floor's; each foot counts
+        by its share of the pad load. The first reading initialises the filter, so the
+        feet are level with the floor from the first control step.
+        """
+        rpy = state.imu_rpy
+        meas_p = share[0] * float(rpy[_FOOT_IMU[0], 1]) + share[1] * float(rpy[_FOOT_IMU[1], 1])
+        meas_r = share[0] * float(rpy[_FOOT_IMU[0], 0]) + share[1] * float(rpy[_FOOT_IMU[1], 0])
+        if self._floor is None:
+            self._floor = [meas_p, meas_r]
+        elif total >= 1.0:  # airborne or unloaded feet say nothing about the floor
+            a = min(1.0, self._dt / self.config.floor_tau_s)
+            self._floor[0] += a * (meas_p - self._floor[0])
+            self._floor[1] += a * (meas_r - self._floor[1])
+        return self._floor[0], self._floor[1]
 
 
 def _clip(x: float, lim: float) -> float:
