@@ -4,7 +4,7 @@
 deg downhill, the flat floor and the training bump layout 501, for each floor_pitch in
 {0, -0.3, -0.6, -1.0} (filter time constant `TAU_S`). ``bar``: the bar of ``marta
 robustness --bar`` (seed 7001, 3 deg slopes, bump layout 1000) without and with the chosen
-gain, for each gait given. Writes OUT/floor.json (and OUT/<gait>-<gain>/bar.json).
+gain, for each gait given. Writes OUT/floor.json (and OUT/<gait><gain>/bar.json).
 
 Usage:
     python scripts/floor_feedforward.py choose GAIT
@@ -56,13 +56,19 @@ def choose(src: str) -> None:
                   flush=True)  # fmt: skip
 
 
+def _label(src: str) -> str:
+    """A directory name for a gait: its run directory's name, or the file's stem."""
+    p = Path(src)
+    return p.parent.name if p.name == "best.json" else p.stem
+
+
 def bar(out: Path, srcs: list[str]) -> None:
     """The bar without and with `CHOSEN`, per gait."""
     rows = []
     for src in srcs:
         gait = load_gait(src)
         for gain in (0.0, CHOSEN):
-            res = check_bar(with_floor(gait, gain), out_dir=out / f"{Path(src).stem}{gain:+.1f}",
+            res = check_bar(with_floor(gait, gain), out_dir=out / f"{_label(src)}{gain:+.1f}",
                             trials=10, seed=DEFAULT_SEED, workers=2, progress=False)  # fmt: skip
             rows.append({"gait": src, "floor_pitch": gain, "bar": res.to_dict()})
             print(f"{src}, floor_pitch {gain:+.1f}: {res.summary()}", flush=True)

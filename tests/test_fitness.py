@@ -87,3 +87,14 @@ def test_summary_validation_and_time_cap():
     assert s.t == 35.0
     with pytest.raises(AttributeError):
         s.dx_m = 1.0  # frozen
+
+
+def test_ff6_is_ff5_above_the_speed_floor_and_charges_each_missing_metre_below_it():
+    from marta.fitness import FF6_MIN_SPEED_M_S, EpisodeSummary, ff5, ff6
+
+    fast = EpisodeSummary(dx_m=4.5, dy_m=0.2, time_s=20.0, fell=False, duration_s=20.0)
+    assert ff6(fast) == ff5(fast)
+    slow = EpisodeSummary(dx_m=2.5, dy_m=0.2, time_s=20.0, fell=False, duration_s=20.0)
+    assert ff6(slow) == pytest.approx(ff5(slow) - 100.0 * (FF6_MIN_SPEED_M_S * 20.0 - 2.5))
+    fell = EpisodeSummary(dx_m=0.5, dy_m=0.0, time_s=5.0, fell=True, duration_s=20.0)
+    assert ff6(fell) == pytest.approx(ff5(fell) - 100.0 * 0.5 * (5.0 / 20.0) ** 2)

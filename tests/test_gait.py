@@ -88,8 +88,12 @@ def test_named_shipped_gaits():
     assert b.label == "ROBUST-B" and b.experiment == get_experiment("ROBUST-B")
     assert np.array_equal(b.genome, load_gait().genome)  # the same genome, with feedback
     assert b.experiment.controller.balance.active
-    assert set(SHIPPED_GAITS) == {"shipped", "balance", "robust-d", "from-scratch", "robust-l"}
+    assert set(SHIPPED_GAITS) == {"shipped", "balance", "robust-d", "from-scratch", "robust-l",
+                                  "robust-m"}  # fmt: skip
     assert load_gait("robust-l").label == "ROBUST-L"
+    m = load_gait("robust-m")  # recipe robust seed 2 (learned gains) + the floor feed-forward
+    assert m.label == "ROBUST-M" and m.experiment.controller.balance.floor_pitch == -0.6
+    assert m.meta["learned"] and "--init-genome" not in " ".join(m.meta["provenance"]["commands"])
     f = load_gait("from-scratch")  # learned from random by a recipe: no genome was given
     assert f.label == "ROBUST-D" and f.meta["provenance"]["recipe"] == "robust"
     assert "--init-genome" not in " ".join(f.meta["provenance"]["commands"])

@@ -193,7 +193,7 @@ class Experiment:
         name: Registry key, e.g. "EXP-05".
         description: One line for `marta experiments`.
         controller: Waist, ankle and ramp settings.
-        fitness: Default fitness name (FF1..FF5).
+        fitness: Default fitness name (FF1..FF6).
         seconds: Default trial length [s].
         trials: Default trials per genome.
         perturbation: Ranges of the per-trial perturbations.

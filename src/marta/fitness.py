@@ -1,4 +1,4 @@
-"""Fitness functions: FF1–FF4 of the thesis (§6.4.2, eq. 110–113) and our FF5.
+"""Fitness functions: FF1–FF4 of the thesis (§6.4.2, eq. 110–113) and our FF5, FF6.
 
 Each is a pure function of an `EpisodeSummary`: the displacement of the reference point
 (the midpoint of the two ankle joints in the ground plane, §6.4.3) and the time the robot
@@ -30,6 +30,7 @@ __all__ = [
     "ff3",
     "ff4",
     "ff5",
+    "ff6",
     "fitness_of",
 ]
 
@@ -134,7 +135,28 @@ def ff5(s: EpisodeSummary) -> float:
     return fwd + FF5_SURVIVAL_BONUS * s.t / s.duration_s - (FF5_FALL_PENALTY if s.fell else 0.0)
 
 
-FITNESS: dict[str, FitnessFn] = {"FF1": ff1, "FF2": ff2, "FF3": ff3, "FF4": ff4, "FF5": ff5}
+#: FF6's least mean speed [m/s]: 7 m in a 35 s trial, the bar's flat-floor distance.
+FF6_MIN_SPEED_M_S = 0.2
+
+
+def ff6(s: EpisodeSummary) -> float:
+    """FF5 with a speed floor (ours, opt-in): robust gaits learned under FF5 slow down.
+
+    FF6 = FF5 − 100·max(0, 0.2·t − dx)·(t/D)²
+
+    Below 0.2 m/s on average (the bar's 7 m in 35 s) every missing metre costs as much again
+    as FF5 pays for a metre walked; above it FF6 is FF5. Under FF5 the trials that a
+    disturbance makes risky reward walking slowly, and a 10-point survival difference
+    outweighs a metre.
+    """
+    w = (s.t / s.duration_s) ** 2
+    short = max(0.0, FF6_MIN_SPEED_M_S * s.t - s.dx_m)
+    return ff5(s) - 100.0 * short * w
+
+
+FITNESS: dict[str, FitnessFn] = {
+    "FF1": ff1, "FF2": ff2, "FF3": ff3, "FF4": ff4, "FF5": ff5, "FF6": ff6,
+}  # fmt: skip
 #: The four fitness functions of the thesis, reported for every trial.
 THESIS_FITNESS: tuple[str, ...] = ("FF1", "FF2", "FF3", "FF4")
 

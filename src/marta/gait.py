@@ -42,6 +42,7 @@ SHIPPED_GAITS: dict[str, Path] = {
     "robust-d": SHIPPED_GAIT.parent / "robust_d_gait.json",
     "from-scratch": SHIPPED_GAIT.parent / "from_scratch_gait.json",
     "robust-l": SHIPPED_GAIT.parent / "robust_l_gait.json",
+    "robust-m": SHIPPED_GAIT.parent / "robust_m_gait.json",
 }
 #: The experiment a bare genome (no experiment recorded) walks with.
 DEFAULT_EXPERIMENT = "EXP-05"
@@ -56,7 +57,7 @@ class Gait:
     Attributes:
         genome: The nine TFS parameters in `tfs.GENE_NAMES` order ([s] or [rad]).
         experiment: The controller and perturbations it was learned with.
-        fitness_name: The fitness it was learned with (FF1..FF5).
+        fitness_name: The fitness it was learned with (FF1..FF6).
         source: The file it was read from, if any.
         meta: The file's other fields (trials, provenance, validation...), as read.
         migrated: How an old file was interpreted, if it was ("" for a current file).

@@ -75,7 +75,7 @@ class Stage:
         seconds: Trial length [s].
         population: Population (GA, MAP-Elites batch) or popsize (CMA-ES); None for the
             optimizer's default (`marta.config.resolve`).
-        fitness: FF1..FF5; None for the experiment's.
+        fitness: FF1..FF6; None for the experiment's.
         sigma0: CMA-ES step from the previous pick, in bound-normalised units.
         options: Other optimizer options (e.g. ``{"crossover": "sbx"}``).
         select_top: Re-test this many of the stage's fittest distinct genomes (0: the
