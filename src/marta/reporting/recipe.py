@@ -38,6 +38,19 @@ def _say(message: str, quiet: bool) -> None:
         print(f"report: {message}", file=sys.stderr, flush=True)
 
 
+def _learned_table(root: Path) -> str:
+    """The gains the recipe learned beside the genome (best.json's ``learned``), if any."""
+    best = root / "best.json"
+    learned = read_json_object(best).get("learned") if best.is_file() else None
+    if not learned:
+        return ""
+    rows = [[_e(k), f"{float(v):+.4f}"] for k, v in learned.items()]
+    return (
+        "<p>Gains learned with the genome (a genome extension; they are in best.json's "
+        "experiment):</p>" + _table(["gain", "value"], rows)
+    )
+
+
 def attempt_dirs(first: Path) -> list[Path]:
     """A stage's directory and its restarts' (``NN-name-rK``, beside it), in order."""
     restarts = first.parent.glob(f"{first.name}-r*")
@@ -228,6 +241,7 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
         f"<p>{COMPARE_TRIALS} held-out trials of {seconds:g} s (seed {COMPARE_SEED}, "
         "each gait under its own experiment's randomisation).</p>"
         + _table(["gait", "trials up", "mean time up [s]", "mean dx [m]"], cmp_rows)
+        + _learned_table(root)
         + "</section>",
     ]
     bar_file = root / "bar" / "bar.json"
