@@ -91,7 +91,7 @@ def main() -> None:
     print("| seed | state | explore attempts | first walker: evaluations, wall | "
           + " | ".join(f"{n}: evaluations, wall" for n in names)
           + " | final pick re-test | bar items passed | flat 35 s |")  # fmt: skip
-    print("|" + "---|" * (6 + len(names)))
+    print("|" + "---|" * (7 + len(names)))
     for r in rows:
         w = r["first_walker"]
         walker = f"{w['evaluations']}, {w['wall_s'] / 60:.1f} min" if w else "none"
