@@ -51,7 +51,7 @@ def main(old: Path, new: Path) -> int:
     for i, st in enumerate(recipe.stages):
         if i >= len(old_stages):
             break
-        if Stage(**{**old_stages[i], "learn": tuple(old_stages[i].get("learn") or ())}) != st:
+        if Stage.from_dict(old_stages[i]) != st:
             print(f"stage {i + 1} ({st.name}): definition changed; not reused")
             break
         outcome = None

@@ -20,7 +20,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -700,28 +700,8 @@ def train(
         optimizer_options=options,
         learn=learn,
     )
-    cfg = replace(cfg, optimizer_options=extend_start(cfg.experiment, cfg.optimizer_options))
     run = Run.create(out, cfg, force=force, execution=execution.record())
     return _run_training(run, execution, progress, say or _quiet)
-
-
-def extend_start(exp: Experiment, options: Mapping[str, Any]) -> dict[str, Any]:
-    """Start genomes (``x0``, ``initial_population``) extended by `exp`'s learned gains.
-
-    Nine-gene starts get `Experiment.extend`'s values after their genes; longer ones are
-    already search vectors.
-    """
-    from marta.control.tfs import LOWER
-
-    def ext(g: Sequence[float]) -> list[float]:
-        return exp.extend(g).tolist() if len(g) == len(LOWER) else list(g)
-
-    out = dict(options)
-    if exp.learn and "x0" in out:
-        out["x0"] = ext(out["x0"])
-    if exp.learn and "initial_population" in out:
-        out["initial_population"] = [ext(g) for g in out["initial_population"]]
-    return out
 
 
 def _init_options(

@@ -349,7 +349,8 @@ def resolve(
         gains: Waist gains file or mapping (see `resolve_experiment`).
         optimizer_options: Extra options of the optimizer.
         learn: Gains to learn beside the genome (`experiments.LEARNABLE` names or groups,
-            e.g. ``"balance"``); None keeps the experiment's `learn`.
+            e.g. ``"balance"``); None keeps the experiment's `learn`. Nine-gene start
+            genomes in `optimizer_options` are extended by the experiment's values.
 
     Raises:
         MartaInputError: an unknown name or a value out of range (named).
@@ -384,6 +385,28 @@ def resolve(
         trials=pick(trials, p.trials, exp.trials),
         seconds=float(pick(seconds, p.seconds, exp.seconds)),
         seed=seed,
-        optimizer_options=dict(optimizer_options or {}),
+        optimizer_options=_extend_starts(exp, optimizer_options or {}),
         gains_file=gains_file,
     )
+
+
+def _extend_starts(exp: Experiment, options: Mapping[str, Any]) -> dict[str, Any]:
+    """Options whose start genomes (``x0``, ``initial_population``) carry `exp`'s gains.
+
+    Nine-gene starts get `Experiment.extend`'s values after their genes; longer ones are
+    already search vectors.
+    """
+    from marta.control.tfs import LOWER
+
+    out = dict(options)
+    if not exp.learn:
+        return out
+
+    def ext(g: Sequence[float]) -> list[float]:
+        return exp.extend(g).tolist() if len(g) == len(LOWER) else list(g)
+
+    if "x0" in out:
+        out["x0"] = ext(out["x0"])
+    if "initial_population" in out:
+        out["initial_population"] = [ext(g) for g in out["initial_population"]]
+    return out

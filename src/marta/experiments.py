@@ -428,20 +428,31 @@ LATENCY_CONDITIONS: tuple[TrialCondition, ...] = (
 )
 
 
-def _robust_l() -> Experiment:
+def _robust_d_with(
+    name: str, description: str, conditions: tuple[TrialCondition, ...]
+) -> Experiment:
+    """ROBUST-D with other trial conditions, one trial per condition."""
     return replace(
         _robust_d(),
-        name="ROBUST-L",
-        description="ours: ROBUST-D with 20 ms of actuator latency in every disturbed trial "
+        name=name,
+        description=description,
+        conditions=conditions,
+        trials=len(conditions),
+    )
+
+
+def _robust_l() -> Experiment:
+    return _robust_d_with(
+        "ROBUST-L",
+        "ours: ROBUST-D with 20 ms of actuator latency in every disturbed trial "
         "(and one flat trial without)",
-        conditions=LATENCY_CONDITIONS,
-        trials=len(LATENCY_CONDITIONS),
+        LATENCY_CONDITIONS,
     )
 
 
 #: ROBUST-M's trials: every `DISTURBANCE_CONDITIONS` condition once, then 20 ms of latency
 #: added to the uphill slope, a second bump layout and the two sideways pushes, the cells
-#: where latency cost gaits most (RESULTS §12). Under ROBUST-L (latency in every disturbed
+#: where latency cost gaits most (RESULTS §13). Under ROBUST-L (latency in every disturbed
 #: trial) gaits slowed and lost bumps; under ROBUST-D (latency once) they lost latency.
 MIXED_CONDITIONS: tuple[TrialCondition, ...] = (
     *DISTURBANCE_CONDITIONS,
@@ -453,13 +464,11 @@ MIXED_CONDITIONS: tuple[TrialCondition, ...] = (
 
 
 def _robust_m() -> Experiment:
-    return replace(
-        _robust_d(),
-        name="ROBUST-M",
-        description="ours: ROBUST-D's 11 trials plus 20 ms of latency on an uphill slope, a "
-        "second bump layout and the sideways pushes (15 trials)",
-        conditions=MIXED_CONDITIONS,
-        trials=len(MIXED_CONDITIONS),
+    return _robust_d_with(
+        "ROBUST-M",
+        "ours: ROBUST-D's 11 trials plus 20 ms of latency on an uphill slope, a second bump "
+        "layout and the sideways pushes (15 trials)",
+        MIXED_CONDITIONS,
     )
 
 

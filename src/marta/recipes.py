@@ -157,6 +157,12 @@ class Stage:
             "learn": list(self.learn),
         }
 
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Stage:
+        """Inverse of `to_dict` (a recipe.json from before `learn` reads as learning none)."""
+        return cls(**{**d, "options": dict(d.get("options") or {}),
+                      "learn": tuple(d.get("learn") or ())})  # fmt: skip
+
 
 @dataclass(frozen=True)
 class Recipe:
@@ -194,16 +200,7 @@ class Recipe:
             MartaInputError: a missing or wrongly typed field.
         """
         try:
-            stages = tuple(
-                Stage(
-                    **{
-                        **s,
-                        "options": dict(s.get("options") or {}),
-                        "learn": tuple(s.get("learn") or ()),
-                    }
-                )
-                for s in d["stages"]
-            )
+            stages = tuple(Stage.from_dict(s) for s in d["stages"])
             return cls(d["name"], d["description"], stages, bool(d["bar"]), int(d["bar_trials"]))
         except (KeyError, TypeError, ValueError) as e:
             raise MartaInputError(f"recipe: malformed ({e!r})") from None
@@ -279,7 +276,7 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 trials=15,
                 seconds=20.0,
                 # Smaller still: over the 18-D vector, 0.02 dropped the mean of ten samples
-                # around a ROBUST-D pick from 364 to 73 (0.005: 309; RESULTS §12).
+                # around a ROBUST-D pick from 364 to 73 (0.005: 309; RESULTS §13).
                 sigma0=0.008,
                 select_top=8,
                 select_trials=30,
@@ -379,7 +376,7 @@ def stage_config(
     exp, _ = resolve_experiment(stage.experiment)
     exp = replace(exp.with_learned(learned or {}), learn=parse_learn(stage.learn))
     if pick is not None:
-        genome = exp.extend([float(v) for v in pick]).tolist()
+        genome = [float(v) for v in pick]  # `resolve` appends the learned gains
         if stage.optimizer == "cma":
             options |= {"x0": genome, "sigma0": stage.sigma0 if stage.sigma0 else 0.05}
         elif stage.optimizer == "ga":
@@ -630,19 +627,12 @@ def _selection(
     ranking = []
     for c, res in zip(cands, results, strict=True):
         ok = res.status == "ok"
+        genes, exp = cfg.experiment.split(c["g"])
         ranking.append(
             {
                 "genome_id": c["genome_id"],
-                "genome": dict(zip(GENE_NAMES, c["g"], strict=False)),
-                **(
-                    {
-                        "learned": dict(
-                            zip(names[len(GENE_NAMES) :], c["g"][len(GENE_NAMES) :], strict=True)
-                        )
-                    }
-                    if cfg.experiment.learn
-                    else {}
-                ),  # fmt: skip
+                "genome": dict(zip(GENE_NAMES, genes.tolist(), strict=True)),
+                **({"learned": exp.learned_values()} if exp.learn else {}),
                 "training_fitness": c["fitness"],
                 "selection_fitness": float(res.fitness) if ok else None,
                 "trials_up": sum(not t["fell"] for t in res.trials) if ok else 0,

@@ -20,6 +20,7 @@ from marta import robot
 from marta.control.balance import GAIN_BOUNDS
 from marta.control.tfs import GENES
 from marta.errors import MartaInputError
+from marta.sim.simulator import TOE_MODES
 
 _NUMBER = {"type": "number"}
 _NONNEG_INT = {"type": "integer", "minimum": 0}
@@ -110,7 +111,7 @@ EXPERIMENT: dict[str, Any] = {
             },
         },
         "thesis": {"type": "string"},
-        "toe": {"enum": ["driven", "compliant", "free"]},
+        "toe": {"enum": list(TOE_MODES)},
         "learn": {
             "type": "array",
             "items": {"enum": [*GAIN_BOUNDS, "waist_pitch_kp"]},

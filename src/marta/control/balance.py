@@ -152,6 +152,7 @@ class BalanceController:
         self._dt = ctrl_dt
         self._ip = self._ir = 0.0
         self._floor: list[float] | None = None
+        self._floor_alpha = min(1.0, ctrl_dt / config.floor_tau_s)  # per control step
 
     def reset(self) -> None:
         """Clear the integrals and the floor estimate."""
@@ -214,7 +215,7 @@ class BalanceController:
         if self._floor is None:
             self._floor = [meas_p, meas_r]
         elif total >= 1.0:  # airborne or unloaded feet say nothing about the floor
-            a = min(1.0, self._dt / self.config.floor_tau_s)
+            a = self._floor_alpha
             self._floor[0] += a * (meas_p - self._floor[0])
             self._floor[1] += a * (meas_r - self._floor[1])
         return self._floor[0], self._floor[1]
