@@ -52,7 +52,7 @@ def test_bad_gains_are_named():
         BalanceConfig(kp_pitch=float("nan"))
     with pytest.raises(MartaInputError, match="limit_rad"):
         BalanceConfig(limit_rad=2.0)
-    assert set(GAIN_BOUNDS) <= set(BalanceConfig(floor_pitch=0.1).to_dict())
+    assert set(GAIN_BOUNDS) <= set(BalanceConfig(floor_pitch=0.1, swing_lift=0.1).to_dict())
 
 
 def _standing_state(foot_pitch: float, load: tuple[float, float]):
@@ -99,3 +99,31 @@ def test_floor_settings_stay_out_of_old_experiments_json():
     assert d["floor_pitch"] == -0.6 and BalanceConfig(**d) == BalanceConfig(**d)
     with pytest.raises(MartaInputError, match="floor_tau_s"):
         BalanceConfig(floor_tau_s=0.0)
+
+
+def test_swing_clearance_folds_only_the_unloaded_leg_with_its_sole_parallel():
+    from marta import robot
+    from marta.control.balance import BalanceController
+
+    ctl = BalanceController(
+        BalanceConfig(swing_lift=0.1, swing_toe=0.05), 0.5, np.zeros((SWAY_BINS, 4)), 0.01
+    )
+    j = robot.JOINT_INDEX
+
+    def pitch(out, side):
+        return [out[j[f"{side}_{n}_pitch"]] for n in ("hip", "knee", "ankle")]
+
+    out = np.zeros(robot.DOF)
+    ctl.act(_standing_state(0.0, (0.0, 30.0)), out, 0.0, 1.0)  # left foot unloaded
+    hip, knee, ankle = pitch(out, "left")
+    assert knee == pytest.approx(-0.1) and hip == pytest.approx(0.05)
+    assert hip + knee + ankle == pytest.approx(0.05)  # the sole keeps its pitch, toe up
+    assert pitch(out, "right") == [0.0, 0.0, 0.0]
+    out[:] = 0.0
+    ctl.act(_standing_state(0.0, (0.0, 30.0)), out, 0.0, 0.5)  # half-way up the ramp
+    assert pitch(out, "left")[1] == pytest.approx(-0.05)
+    for load in ((15.0, 15.0), (0.0, 0.0)):  # double support, airborne: nothing
+        out[:] = 0.0
+        ctl.act(_standing_state(0.0, load), out, 0.0, 1.0)
+        assert not out.any()
+    assert "swing_lift" not in BalanceConfig(kp_pitch=1.0).to_dict()

@@ -11,7 +11,10 @@ module adds, on top of the gait's targets:
   and rate (a capture-point-style foot placement);
 * **floor feed-forward** from the foot IMUs (the thesis's ANK-02 levels the feet with them
   on the flat floor): a loaded sole lies on the floor, so its tilt, low-pass filtered, is
-  the floor's slope, and both ankles are offset by a gain times it from the first step.
+  the floor's slope, and both ankles are offset by a gain times it from the first step;
+* **swing-foot clearance**: the leg whose pads carry (almost) nothing is folded further
+  (hip and ankle flex by half of the extra knee bend, so the sole stays parallel) and its
+  toe is lifted, so that the swing foot clears bump edges it would otherwise catch.
 
 The error is measured against the gait's **own sway**: the pelvis normally swings a few
 degrees every cycle, and feedback on the raw angles would fight the gait. The sway is a
@@ -39,6 +42,7 @@ _ANKLE_PITCH = (_J["left_ankle_pitch"], _J["right_ankle_pitch"])
 _ANKLE_ROLL = (_J["left_ankle_roll"], _J["right_ankle_roll"])
 _HIP_PITCH = (_J["left_hip_pitch"], _J["right_hip_pitch"])
 _HIP_ROLL = (_J["left_hip_roll"], _J["right_hip_roll"])
+_KNEE_PITCH = (_J["left_knee_pitch"], _J["right_knee_pitch"])
 
 
 @dataclass(frozen=True)
@@ -59,6 +63,11 @@ class BalanceConfig:
             pitch, low-pass filtered). Which sign helps was measured (RESULTS §13).
         floor_roll: The same for ankle roll and the floor's roll [rad/rad].
         floor_tau_s: Time constant of the floor estimate's low-pass filter [s].
+        swing_lift: Extra knee bend of the swing leg [rad] (hip pitch and ankle pitch
+            each take half of it, the sole stays parallel), scaled by the swing gate
+            max(0, 1 − 2 × the leg's share of the pad load) × the damping factor: full
+            with an unloaded foot once the ramp is over, none from double support on.
+        swing_toe: Toe-up ankle pitch of the swing foot [rad], by the same gate.
         limit_rad: Largest correction of any one joint [rad].
         integral_limit: Largest |integral| of an error [rad·s].
     """
@@ -74,6 +83,8 @@ class BalanceConfig:
     floor_pitch: float = 0.0
     floor_roll: float = 0.0
     floor_tau_s: float = 0.3
+    swing_lift: float = 0.0
+    swing_toe: float = 0.0
     limit_rad: float = 0.3
     integral_limit: float = 0.5
 
@@ -98,13 +109,16 @@ class BalanceConfig:
     def to_dict(self) -> dict[str, float]:
         """JSON form.
 
-        The floor settings appear only when they differ from their defaults, so that
-        older experiments keep their hash.
+        The floor and swing settings appear only when they differ from their defaults,
+        so that older experiments keep their hash.
         """
         d = asdict(self)
         if (self.floor_pitch, self.floor_roll, self.floor_tau_s) == (0.0, 0.0, 0.3):
             for k in ("floor_pitch", "floor_roll", "floor_tau_s"):
                 d.pop(k)
+        if (self.swing_lift, self.swing_toe) == (0.0, 0.0):
+            d.pop("swing_lift")
+            d.pop("swing_toe")
         return d
 
 
@@ -128,6 +142,8 @@ GAIN_BOUNDS: dict[str, tuple[float, float]] = {
     "step_roll": (-2.0, 2.0),
     "floor_pitch": (-2.0, 2.0),
     "floor_roll": (-2.0, 2.0),
+    "swing_lift": (0.0, 0.5),
+    "swing_toe": (-0.3, 0.3),
 }
 
 
@@ -193,12 +209,22 @@ class BalanceController:
         floor_p = floor_r = 0.0
         if c.floor_pitch != 0.0 or c.floor_roll != 0.0:
             floor_p, floor_r = self._floor_estimate(state, share, total)
+        swing = c.swing_lift != 0.0 or c.swing_toe != 0.0
         for side in (0, 1):
             w = share[side]
             out[_ANKLE_PITCH[side]] += _clip(w * ank_p - c.floor_pitch * floor_p, lim)
             out[_ANKLE_ROLL[side]] += _clip(w * ank_r - c.floor_roll * floor_r, lim)
             out[_HIP_PITCH[side]] += _clip((1.0 - w) * step_p, lim)
             out[_HIP_ROLL[side]] += _clip((1.0 - w) * step_r, lim)
+            if swing and total >= 1.0:
+                # Joint signs: pitch joints turn about -y, so + swings the leg forward and
+                # lifts the toe; the knee bends negative (decoupled's mapping).
+                # Scaled by d_f: the clearance is part of the stride, grown by the same ramp.
+                gate = d_f * max(0.0, 1.0 - 2.0 * w)
+                lift = _clip(gate * c.swing_lift, lim)
+                out[_KNEE_PITCH[side]] -= lift
+                out[_HIP_PITCH[side]] += 0.5 * lift
+                out[_ANKLE_PITCH[side]] += 0.5 * lift + _clip(gate * c.swing_toe, lim)
 
     def _floor_estimate(
         self, state: RobotState, share: tuple[float, float], total: float
