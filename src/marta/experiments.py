@@ -474,6 +474,30 @@ def _robust_m() -> Experiment:
     )
 
 
+#: ROBUST-N's starting swing clearance [rad] and floor feed-forward [rad/rad, s]. The lift
+#: was measured by hand off the bar (trial seed 4242, bump layout 501): on a ROBUST-D gait
+#: 0.07 took 5 mm bumps from 1/6 to 4/6 and the flat 35 s from 6.9 m to 8.3 m (RESULTS §14);
+#: the floor gain starts half-way to the −0.6 chosen for robust-m (RESULTS §13).
+ROBUST_N_SWING_LIFT = 0.07
+ROBUST_N_FLOOR = (-0.3, 2.0)
+
+
+def _robust_n() -> Experiment:
+    base = replace(
+        _robust_m(),
+        name="ROBUST-N",
+        description="ours: ROBUST-M's 15 trials with the swing foot's clearance and the floor "
+        "feed-forward switched on (the starting values a search refines)",
+    )
+    bal = replace(
+        base.controller.balance,
+        swing_lift=ROBUST_N_SWING_LIFT,
+        floor_pitch=ROBUST_N_FLOOR[0],
+        floor_tau_s=ROBUST_N_FLOOR[1],
+    )
+    return replace(base, controller=replace(base.controller, balance=bal))
+
+
 def _robust_d() -> Experiment:
     b = _robust_b()
     return replace(
@@ -581,6 +605,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         _robust_d(),
         _robust_l(),
         _robust_m(),
+        _robust_n(),
     )
 }
 

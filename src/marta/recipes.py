@@ -268,11 +268,11 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
             ),
             Stage(
                 "tune",
-                "CMA-ES over the genome and its balance and waist gains (a genome extension) "
-                "under ROBUST-M: latency on the cells it broke",
-                "ROBUST-M",
+                "CMA-ES over the genome, its balance and waist gains, the swing foot's "
+                "clearance and the floor feed-forward (a genome extension) under ROBUST-N",
+                "ROBUST-N",
                 "cma",
-                generations=12,
+                generations=20,
                 trials=15,
                 seconds=20.0,
                 # Smaller still: over the 18-D vector, 0.02 dropped the mean of ten samples
@@ -280,7 +280,10 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 sigma0=0.008,
                 select_top=8,
                 select_trials=30,
-                learn=("all",),
+                # By fitness, not trials up: ranked by trials up, seed 3 picked a stander
+                # (RESULTS §13); FF5 pays for distance walked upright.
+                select_by="fitness",
+                learn=("all", "swing", "floor"),
             ),
         ),
     )
@@ -291,8 +294,8 @@ RECIPES: dict[str, Recipe] = {
         "robust",
         _GA_EXPLORE,
         "random population -> the thesis's GA, restarted until its pick walks -> CMA-ES "
-        "walks -> CMA-ES under disturbances -> CMA-ES with the balance gains learned -> "
-        "the bar",
+        "walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
+        "clearance and the floor feed-forward learned -> the bar",
     ),
     "robust-qd": _robust(
         "robust-qd",
