@@ -6,8 +6,13 @@ chest pushes at t = 8 s in four directions, 20 ms latency, the elliptic cone wit
 10, and the flat floor; N trials x S s each, with the robustness suite's trial seed and bump
 layout (never used in tuning). Prints a markdown table and writes JSON.
 
+With ``--gait G`` it ablates that gait's own feedback instead: as learned, then without each
+part (ankle feedback, stepping, the floor feed-forward, the swing clearance), with none of
+it, and with the waist fixed.
+
 Usage:
     python scripts/balance_ablation.py --out results/balance/ablation.json
+    python scripts/balance_ablation.py --gait robust-n --out results/robust_n/ablation.json
 """
 
 from __future__ import annotations
@@ -76,6 +81,33 @@ def variants() -> dict[str, marta.Gait]:
     }
 
 
+FLOOR = ("floor_pitch", "floor_roll")
+SWING = ("swing_lift", "swing_toe")
+
+
+def variants_of(gait: marta.Gait) -> dict[str, marta.Gait]:
+    """`gait` with each part of its feedback switched off, and with its waist fixed."""
+    bal = gait.experiment.controller.balance
+
+    def without(*names: str) -> marta.Gait:
+        c = replace(gait.experiment.controller, balance=replace(bal, **dict.fromkeys(names, 0.0)))
+        return gait.with_experiment(replace(gait.experiment, controller=c))
+
+    waist = gait.experiment.controller.waist
+    fixed = replace(waist, modes=tuple((j, "fixed") for j, _ in waist.modes))
+    return {
+        "as learned (all feedback)": gait,
+        "no ankle feedback": without(*ANKLE),
+        "no stepping feedback": without(*STEP),
+        "no floor feed-forward": without(*FLOOR),
+        "no swing clearance": without(*SWING),
+        "open-loop legs (no feedback at all)": without(*ANKLE, *STEP, *FLOOR, *SWING),
+        "waist fixed": gait.with_experiment(
+            replace(gait.experiment, controller=replace(gait.experiment.controller, waist=fixed))
+        ),
+    }
+
+
 def cell(args: tuple) -> tuple[str, str, int, float]:
     """Trials up and mean dx of one variant in one condition."""
     vname, cname, gait_dict, scene_dir, trials, seconds, seed = args
@@ -102,13 +134,14 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=7001)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--gait", default=None, help="ablate this gait's feedback (name or file)")
     a = ap.parse_args()
     out = Path(a.out)
     scene_dir = out.parent / "ablation_scenes"
     for c in CONDITIONS.values():
         if "scene" in c:
             scenes.write_scene(c["scene"][1](), scene_dir / f"{c['scene'][0]}.xml")
-    vs = variants()
+    vs = variants() if a.gait is None else variants_of(marta.load_gait(a.gait))
     jobs = [(v, c, g.to_dict(), str(scene_dir), a.trials, a.seconds, a.seed)
             for v, g in vs.items() for c in CONDITIONS]  # fmt: skip
     with ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as ex:

@@ -285,6 +285,24 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 select_by="fitness",
                 learn=("all", "swing", "floor"),
             ),
+            Stage(
+                "harden",
+                "CMA-ES from the tune pick with every ROBUST-N condition walked twice per "
+                "genome: against the winner's curse of one trial per condition",
+                "ROBUST-N",
+                "cma",
+                generations=8,
+                trials=30,
+                seconds=20.0,
+                # The tune stage's 8 fittest stayed up in only 19-26 of 30 fresh trials:
+                # ranked on one trial per condition, the fittest are the luckiest (RESULTS
+                # §14). Twice the trials halve the ranking's variance; a smaller step stays
+                # on the tune pick's island.
+                sigma0=0.005,
+                select_top=8,
+                select_trials=30,
+                learn=("all", "swing", "floor"),
+            ),
         ),
     )
 
@@ -295,7 +313,8 @@ RECIPES: dict[str, Recipe] = {
         _GA_EXPLORE,
         "random population -> the thesis's GA, restarted until its pick walks -> CMA-ES "
         "walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
-        "clearance and the floor feed-forward learned -> the bar",
+        "clearance and the floor feed-forward learned -> the same on twice the trials -> "
+        "the bar",
     ),
     "robust-qd": _robust(
         "robust-qd",
