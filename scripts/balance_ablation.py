@@ -51,7 +51,7 @@ def variants() -> dict[str, marta.Gait]:
     """The balance gait with parts of its feedback switched off."""
     b = marta.load_gait("balance")
     bal = b.experiment.controller.balance
-    shipped = marta.load_gait()
+    shipped = marta.load_gait("robust")
 
     def with_balance(**zero: float) -> marta.Gait:
         c = replace(b.experiment.controller, balance=replace(bal, **zero))

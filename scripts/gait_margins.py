@@ -6,7 +6,7 @@ pushed beyond its training range (servo stiffness, friction, joint noise), or wi
 damping-ramp length. Every gait meets the same trials. ``--rows cells`` instead narrows the
 friction and servo ranges to six cells of the training box (its corners and edges).
 
-    python scripts/gait_margins.py src/marta/data/best_gait.json other.json \
+    python scripts/gait_margins.py src/marta/data/robust_gait.json other.json \
         --experiment ROBUST --seed 1000 --out results/robust/margins.json
 """
 

@@ -9,7 +9,7 @@
 
 Usage:
     python scripts/hypothesis_test.py --out results/hypothesis [--n 1000] [--neighbours 300]
-        [--gait src/marta/data/best_gait.json] [--workers 2]
+        [--gait src/marta/data/robust_gait.json] [--workers 2]
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 # Run the robustness suite on several gaits and print their survival side by side.
 #
 #   scripts/robustness_compare.sh OUT GAIT... [-- marta robustness flags]
-#   scripts/robustness_compare.sh results/robustness/cmp src/marta/data/best_gait.json \
+#   scripts/robustness_compare.sh results/robustness/cmp src/marta/data/robust_gait.json \
 #       runs/new/best.json -- --quick --workers 2
 #
 # Each gait's suite goes to OUT/<n>_<file stem>/ (robustness.json, PNGs, HTML, scenes); a

@@ -65,7 +65,7 @@ def experiment_with(gait: marta.Gait, x: np.ndarray) -> marta.Gait:
 def score(args: tuple) -> tuple[float, dict]:
     """Mean up-fraction (+ 0.02 x dx) of one candidate over every condition."""
     x, scene_dir, trials, seconds = args
-    g = experiment_with(marta.load_gait(), np.asarray(x))
+    g = experiment_with(marta.load_gait("robust"), np.asarray(x))
     per = {}
     for name, (maker, push, lat) in CONDITIONS.items():
         kw: dict = {"latency_ms": lat}
@@ -86,14 +86,14 @@ def score(args: tuple) -> tuple[float, dict]:
 
 def write_gait(params: dict[str, float], path: Path, a: argparse.Namespace) -> None:
     """The shipped genome with the tuned gains, as a self-describing gait file."""
-    g = experiment_with(marta.load_gait(), np.array([params[p] for p in PARAMS]))
+    g = experiment_with(marta.load_gait("robust"), np.array([params[p] for p in PARAMS]))
     meta = dict(g.meta)
     meta["provenance"] = {
         "summary": "the shipped genome with walking-balance gains and waist pitch kp tuned by "
         "scripts/tune_balance.py (CMA-ES) on its training conditions",
         "command": "python scripts/tune_balance.py " + " ".join(f"--{k} {v}" for k, v in
                                                                 vars(a).items()),
-        "parent": "src/marta/data/best_gait.json",
+        "parent": "src/marta/data/robust_gait.json",
     }  # fmt: skip
     meta.pop("validation", None)
     meta.pop("fitness", None)  # the parent's figures, not this gait's
@@ -121,7 +121,7 @@ def main() -> None:
     lo = np.array([BOUNDS[p][0] for p in PARAMS])
     hi = np.array([BOUNDS[p][1] for p in PARAMS])
     # Start from no feedback, the gait's own waist kp.
-    kp0 = dict(marta.load_gait().experiment.controller.waist.gains)["waist_pitch"][0]
+    kp0 = dict(marta.load_gait("robust").experiment.controller.waist.gains)["waist_pitch"][0]
     x0 = [0.0] * len(GAIN_BOUNDS) + [kp0]
     if a.x0:
         start = json.loads(Path(a.x0).read_text())["best"]["params"]

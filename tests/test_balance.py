@@ -16,7 +16,7 @@ def _with(gait, **gains):
 
 
 def test_zero_gains_change_nothing():
-    g = marta.load_gait()
+    g = marta.load_gait("robust")
     a = run_trial(g.experiment, g.genome, 5, 3.0)
     b = run_trial(_with(g), g.genome, 5, 3.0)
     assert (a.dx_m, a.dy_m, a.time_s) == (b.dx_m, b.dy_m, b.time_s)
@@ -24,7 +24,7 @@ def test_zero_gains_change_nothing():
 
 
 def test_feedback_changes_the_walk_and_round_trips():
-    g = marta.load_gait()
+    g = marta.load_gait("robust")
     exp = _with(g, kp_pitch=-1.0, kp_roll=1.0, ki_pitch=-1.0)
     a = run_trial(g.experiment, g.genome, 5, 4.0)
     b = run_trial(exp, g.genome, 5, 4.0)
@@ -35,7 +35,7 @@ def test_feedback_changes_the_walk_and_round_trips():
 
 
 def test_nominal_sway_is_the_gaits_own_and_deterministic():
-    g = marta.load_gait()
+    g = marta.load_gait("robust")
     s1 = nominal_sway(g.experiment.controller, g.genome)
     from marta import rollout
 

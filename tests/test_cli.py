@@ -139,7 +139,7 @@ def test_shipped_gait_walks_randomised_trials(capsys):
     """`marta walk` with no genome: the shipped gait, its experiment and perturbations."""
     assert main(["walk", "--trials", "2", "--seconds", "12", "--seed", "2027", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["experiment"] == "ROBUST"
+    assert out["experiment"] == "ROBUST-N"
     for t in out["trials"]:
         assert not t["fell"] and t["dx_m"] > 2.0, t
         assert t["perturbation"]["joint_noise_rad"] >= 0.02

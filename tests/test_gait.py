@@ -15,8 +15,9 @@ def test_shipped_gait_is_self_describing():
     raw = json.loads(SHIPPED_GAIT.read_text())
     assert raw["format"] == GAIT_FORMAT
     g = load_gait()
-    assert g.migrated == "" and g.label == "ROBUST" and g.fitness_name == "FF5"
+    assert g.migrated == "" and g.label == "ROBUST-N" and g.fitness_name == "FF5"
     assert g.experiment.controller.ramp_cycles == 8
+    assert g.experiment.controller.balance.swing_lift > 0.0  # it walks with its feedback
     assert "provenance" in g.meta and "validation" in g.meta
 
 
@@ -86,10 +87,12 @@ def test_named_shipped_gaits():
     assert load_gait("shipped").to_dict() == load_gait().to_dict()
     b = load_gait("balance")
     assert b.label == "ROBUST-B" and b.experiment == get_experiment("ROBUST-B")
-    assert np.array_equal(b.genome, load_gait().genome)  # the same genome, with feedback
+    assert np.array_equal(b.genome, load_gait("robust").genome)  # the same genome, with feedback
+    assert load_gait("robust").label == "ROBUST"  # the default before robust-n
+    assert load_gait("robust-n").to_dict() == load_gait().to_dict()
     assert b.experiment.controller.balance.active
-    assert set(SHIPPED_GAITS) == {"shipped", "balance", "robust-d", "from-scratch", "robust-l",
-                                  "robust-m"}  # fmt: skip
+    assert set(SHIPPED_GAITS) == {"shipped", "robust-n", "robust", "balance", "robust-d",
+                                  "from-scratch", "robust-l", "robust-m"}  # fmt: skip
     assert load_gait("robust-l").label == "ROBUST-L"
     m = load_gait("robust-m")  # recipe robust seed 2 (learned gains) + the floor feed-forward
     assert m.label == "ROBUST-M" and m.experiment.controller.balance.floor_pitch == -0.6

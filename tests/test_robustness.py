@@ -118,7 +118,7 @@ def test_cli_quick_json(tmp_path, capsys):
         (["--factors", ","], "none given"),
         (["--trials", "0"], "--trials"),
         (["--seconds", "5", "--factors", "push"], "the pushes end at"),
-        (["--seed", "2027"], "trained or tested with"),
+        (["--seed", "4343"], "trained or tested with"),  # the shipped gait's choice seed
         (["no_such_gait.json"], "no_such_gait.json"),
     ],
 )

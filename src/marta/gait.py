@@ -36,8 +36,12 @@ from marta.schemas import GAIT, read_json, validate
 GAIT_FORMAT = "marta-gait/2"
 SHIPPED_GAIT = Path(__file__).resolve().parent / "data" / "best_gait.json"
 #: Gaits shipped with the package, by name (`load_gait("balance")`, `--genome balance`).
+#: The default (`shipped`, also `robust-n`) passes the "Balance while walking" bar; `robust`
+#: is the flat-floor gait that was the default before it (RESULTS §8, §14).
 SHIPPED_GAITS: dict[str, Path] = {
     "shipped": SHIPPED_GAIT,
+    "robust-n": SHIPPED_GAIT,
+    "robust": SHIPPED_GAIT.parent / "robust_gait.json",
     "balance": SHIPPED_GAIT.parent / "balance_gait.json",
     "robust-d": SHIPPED_GAIT.parent / "robust_d_gait.json",
     "from-scratch": SHIPPED_GAIT.parent / "from_scratch_gait.json",
