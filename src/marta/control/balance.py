@@ -169,6 +169,7 @@ class BalanceController:
         self._ip = self._ir = 0.0
         self._floor: list[float] | None = None
         self._floor_alpha = min(1.0, ctrl_dt / config.floor_tau_s)  # per control step
+        self._swing = config.swing_lift != 0.0 or config.swing_toe != 0.0
 
     def reset(self) -> None:
         """Clear the integrals and the floor estimate."""
@@ -209,14 +210,13 @@ class BalanceController:
         floor_p = floor_r = 0.0
         if c.floor_pitch != 0.0 or c.floor_roll != 0.0:
             floor_p, floor_r = self._floor_estimate(state, share, total)
-        swing = c.swing_lift != 0.0 or c.swing_toe != 0.0
         for side in (0, 1):
             w = share[side]
             out[_ANKLE_PITCH[side]] += _clip(w * ank_p - c.floor_pitch * floor_p, lim)
             out[_ANKLE_ROLL[side]] += _clip(w * ank_r - c.floor_roll * floor_r, lim)
             out[_HIP_PITCH[side]] += _clip((1.0 - w) * step_p, lim)
             out[_HIP_ROLL[side]] += _clip((1.0 - w) * step_r, lim)
-            if swing and total >= 1.0:
+            if self._swing and total >= 1.0:
                 # Joint signs: pitch joints turn about -y, so + swings the leg forward and
                 # lifts the toe; the knee bends negative (decoupled's mapping).
                 # Scaled by d_f: the clearance is part of the stride, grown by the same ramp.
