@@ -234,6 +234,44 @@ _GA_EXPLORE = replace(
 )
 
 
+#: Recipe robust's fourth stage: the balance gains, swing clearance and floor feed-forward
+#: learned with the genome, from ROBUST-N's starting values.
+_TUNE = Stage(
+    "tune",
+    "CMA-ES over the genome, its balance and waist gains, the swing foot's "
+    "clearance and the floor feed-forward (a genome extension) under ROBUST-N",
+    "ROBUST-N",
+    "cma",
+    generations=20,
+    trials=15,
+    seconds=20.0,
+    # Smaller still: over the 18-D vector, 0.02 dropped the mean of ten samples
+    # around a ROBUST-D pick from 364 to 73 (0.005: 309; RESULTS §13).
+    sigma0=0.008,
+    select_top=8,
+    select_trials=30,
+    # By fitness, not trials up: ranked by trials up, seed 3 picked a stander
+    # (RESULTS §13); FF5 pays for distance walked upright.
+    select_by="fitness",
+    learn=("all", "swing", "floor"),
+)
+
+#: The tune stage again from its pick, on twice the trials. The tune stage's 8 fittest
+#: stayed up in only 19-26 of 30 fresh trials: ranked on one trial per condition, the
+#: fittest are the luckiest (RESULTS §14). Twice the trials halve the ranking's variance;
+#: a smaller step stays on the tune pick's island.
+_HARDEN = replace(
+    _TUNE,
+    name="harden",
+    description="CMA-ES from the tune pick with every ROBUST-N condition walked twice per "
+    "genome: against the winner's curse of one trial per condition",
+    generations=8,
+    trials=30,
+    sigma0=0.005,
+    select_by="trials_up",
+)
+
+
 def _robust(name: str, explore: Stage, description: str) -> Recipe:
     return Recipe(
         name,
@@ -266,43 +304,8 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 select_top=8,
                 select_trials=11,
             ),
-            Stage(
-                "tune",
-                "CMA-ES over the genome, its balance and waist gains, the swing foot's "
-                "clearance and the floor feed-forward (a genome extension) under ROBUST-N",
-                "ROBUST-N",
-                "cma",
-                generations=20,
-                trials=15,
-                seconds=20.0,
-                # Smaller still: over the 18-D vector, 0.02 dropped the mean of ten samples
-                # around a ROBUST-D pick from 364 to 73 (0.005: 309; RESULTS §13).
-                sigma0=0.008,
-                select_top=8,
-                select_trials=30,
-                # By fitness, not trials up: ranked by trials up, seed 3 picked a stander
-                # (RESULTS §13); FF5 pays for distance walked upright.
-                select_by="fitness",
-                learn=("all", "swing", "floor"),
-            ),
-            Stage(
-                "harden",
-                "CMA-ES from the tune pick with every ROBUST-N condition walked twice per "
-                "genome: against the winner's curse of one trial per condition",
-                "ROBUST-N",
-                "cma",
-                generations=8,
-                trials=30,
-                seconds=20.0,
-                # The tune stage's 8 fittest stayed up in only 19-26 of 30 fresh trials:
-                # ranked on one trial per condition, the fittest are the luckiest (RESULTS
-                # §14). Twice the trials halve the ranking's variance; a smaller step stays
-                # on the tune pick's island.
-                sigma0=0.005,
-                select_top=8,
-                select_trials=30,
-                learn=("all", "swing", "floor"),
-            ),
+            _TUNE,
+            _HARDEN,
         ),
     )
 
