@@ -98,3 +98,25 @@ def test_ff6_is_ff5_above_the_speed_floor_and_charges_each_missing_metre_below_i
     assert ff6(slow) == pytest.approx(ff5(slow) - 100.0 * (FF6_MIN_SPEED_M_S * 20.0 - 2.5))
     fell = EpisodeSummary(dx_m=0.5, dy_m=0.0, time_s=5.0, fell=True, duration_s=20.0)
     assert ff6(fell) == pytest.approx(ff5(fell) - 100.0 * 0.5 * (5.0 / 20.0) ** 2)
+
+
+def test_ff7_caps_speed_at_the_bar_need_and_charges_a_fall_a_whole_trial():
+    from marta.fitness import FF7_MAX_SPEED_M_S, ff5, ff7
+
+    cap = FF7_MAX_SPEED_M_S * 20.0  # 5 m in a 20 s trial
+    slow = ep(4.0, 0.2, t=20.0, duration=20.0)
+    assert ff7(slow) == pytest.approx(ff5(slow))  # below the cap and up: FF5
+    # Beyond the cap, extra speed buys nothing (FF5 would pay for it).
+    assert ff7(ep(6.0, t=20.0, duration=20.0)) == ff7(ep(cap, t=20.0, duration=20.0))
+    assert ff5(ep(6.0, t=20.0, duration=20.0)) > ff5(ep(cap, t=20.0, duration=20.0))
+    # A walker that falls at 19 s after 4.75 m scores below one that walks 4 m and stays
+    # up, by more than the upright walker's whole distance term; under FF5 it scores above
+    # one that walks 3 m.
+    late_fall = ep(4.75, t=19.0, fell=True, duration=20.0)
+    assert ff5(late_fall) > ff5(ep(3.0, t=20.0, duration=20.0))
+    assert ff7(ep(4.0, t=20.0, duration=20.0)) - ff7(late_fall) > 100.0 * 4.0
+    # Standing still beats a walker that falls early in every trial (why FF7 is not for a
+    # first search), and a walker that stays up beats standing by far.
+    assert ff7(ep(0.0, t=20.0, duration=20.0)) > ff7(ep(1.0, t=8.0, fell=True, duration=20.0))
+    assert ff7(ep(3.0, t=20.0, duration=20.0)) > 10 * ff7(ep(0.0, t=20.0, duration=20.0))
+    assert FITNESS["FF7"] is ff7

@@ -1,4 +1,4 @@
-"""Fitness functions: FF1–FF4 of the thesis (§6.4.2, eq. 110–113) and our FF5, FF6.
+"""Fitness functions: FF1–FF4 of the thesis (§6.4.2, eq. 110–113) and our FF5–FF7.
 
 Each is a pure function of an `EpisodeSummary`: the displacement of the reference point
 (the midpoint of the two ankle joints in the ground plane, §6.4.3) and the time the robot
@@ -154,8 +154,32 @@ def ff6(s: EpisodeSummary) -> float:
     return ff5(s) - 100.0 * short * w
 
 
+#: FF7's speed cap [m/s]: the bar's 0.2 m/s with a quarter of margin for disturbed floors.
+FF7_MAX_SPEED_M_S = 0.25
+
+
+def ff7(s: EpisodeSummary) -> float:
+    """Survival first, speed only up to the bar's need (ours, opt-in: for hardening walkers).
+
+    FF7 = 100·min(max(dx, 0) − 0.5·|dy|, 0.25·D)·(t/D)² + 20·(t/D) − 100·0.25·D·[fell]
+
+    with D the trial length [s]: forward progress counts only up to 0.25 m/s on average, and a
+    fall costs as much as a whole trial walked at that speed (500 in a 20 s trial). Under FF5
+    a fall late in a trial costs less than a tenth of a metre per trial of extra speed, so
+    robust-stage picks that walk 1.3x faster than the bar needs stayed up in only 12-26 of
+    30 fresh trials (RESULTS §14); under FF7 a 4 % speed-up over 30 trials is worth one
+    fall, and none beyond the cap. Not for a first search: from walkers that fall in most
+    trials, standing still (20 per trial) would win.
+    """
+    d = s.duration_s
+    w = (s.t / d) ** 2
+    fwd = min(max(s.dx_m, 0.0) - FF5_LATERAL_WEIGHT * abs(s.dy_m), FF7_MAX_SPEED_M_S * d)
+    fall = 100.0 * FF7_MAX_SPEED_M_S * d if s.fell else 0.0
+    return 100.0 * fwd * w + FF5_SURVIVAL_BONUS * s.t / d - fall
+
+
 FITNESS: dict[str, FitnessFn] = {
-    "FF1": ff1, "FF2": ff2, "FF3": ff3, "FF4": ff4, "FF5": ff5, "FF6": ff6,
+    "FF1": ff1, "FF2": ff2, "FF3": ff3, "FF4": ff4, "FF5": ff5, "FF6": ff6, "FF7": ff7,
 }  # fmt: skip
 #: The four fitness functions of the thesis, reported for every trial.
 THESIS_FITNESS: tuple[str, ...] = ("FF1", "FF2", "FF3", "FF4")

@@ -242,16 +242,20 @@ _TUNE = Stage(
     "clearance and the floor feed-forward (a genome extension) under ROBUST-N",
     "ROBUST-N",
     "cma",
-    generations=20,
+    generations=16,
     trials=15,
     seconds=20.0,
+    # Survival first: under FF5 the picks walked 1.3x faster than the bar needs and stayed
+    # up in only 12-26 of 30 fresh trials (RESULTS §14); FF7 pays speed only up to 0.25 m/s
+    # and charges a fall a whole trial.
+    fitness="FF7",
     # Smaller still: over the 18-D vector, 0.02 dropped the mean of ten samples
     # around a ROBUST-D pick from 364 to 73 (0.005: 309; RESULTS §13).
     sigma0=0.008,
     select_top=8,
     select_trials=30,
     # By fitness, not trials up: ranked by trials up, seed 3 picked a stander
-    # (RESULTS §13); FF5 pays for distance walked upright.
+    # (RESULTS §13); FF7, like FF5, pays for distance walked upright.
     select_by="fitness",
     learn=("all", "swing", "floor"),
 )
@@ -265,7 +269,7 @@ _HARDEN = replace(
     name="harden",
     description="CMA-ES from the tune pick with every ROBUST-N condition walked twice per "
     "genome: against the winner's curse of one trial per condition",
-    generations=8,
+    generations=6,
     trials=30,
     sigma0=0.005,
     select_by="trials_up",

@@ -71,7 +71,7 @@ class TrialResult:
         dy_m: Lateral displacement of the mid-ankle reference [m].
         time_s: Time up before the fall, capped at the trial length [s].
         fell: Whether the robot fell (or the simulation diverged).
-        fitness: FF1..FF6 of this trial.
+        fitness: FF1..FF7 of this trial.
         perturbation: The perturbation values drawn for this trial.
         status: "ok" or "diverged".
         error: Why the trial diverged, if it did.

@@ -135,7 +135,7 @@ GAIT: dict[str, Any] = {
         "format": {"const": "marta-gait/2"},
         "genome": GENOME,
         "experiment": EXPERIMENT,
-        "fitness_name": {"enum": ["FF1", "FF2", "FF3", "FF4", "FF5", "FF6"]},
+        "fitness_name": {"enum": ["FF1", "FF2", "FF3", "FF4", "FF5", "FF6", "FF7"]},
     },
     "required": ["format", "genome", "experiment"],
 }
@@ -145,7 +145,7 @@ CONFIG: dict[str, Any] = {
     "properties": {
         "experiment": EXPERIMENT,
         "optimizer": {"enum": ["ga", "cma", "map-elites"]},
-        "fitness": {"enum": ["FF1", "FF2", "FF3", "FF4", "FF5", "FF6"]},
+        "fitness": {"enum": ["FF1", "FF2", "FF3", "FF4", "FF5", "FF6", "FF7"]},
         "population": {"type": "integer", "minimum": 2, "maximum": 100_000},
         "generations": {"type": "integer", "minimum": 1, "maximum": 100_000},
         "trials": {"type": "integer", "minimum": 1, "maximum": 1000},
