@@ -17,8 +17,10 @@ from marta.recipes import (
     Recipe,
     Stage,
     get_recipe,
+    pick_gait,
     resume_recipe,
     stage_config,
+    stage_outcomes,
     stage_seed,
     train_recipe,
 )
@@ -121,6 +123,13 @@ def test_tiny_recipe_end_to_end_from_random(tmp_path):
     assert best["provenance"]["recipe"] == "tiny" and best["experiment"]["name"] == "ROBUST-B"
     assert json.loads((root / "status.json").read_text())["state"] == "complete"
     assert res.evaluations == (6 + 6) + 3 + 10  # MAP-Elites 2 batches, re-test, CMA-ES 1
+    # Read back, the directory gives the same stage outcomes and, from them, best.json.
+    recipe, seed, outs = stage_outcomes(root)
+    assert recipe == TINY and seed == 4
+    assert [(o.pick, o.evaluations, o.learned) for o in outs] == [
+        (o.pick, o.evaluations, o.learned) for o in res.stages
+    ]
+    assert json.loads(json.dumps(pick_gait(recipe, seed, outs, root))) == best
     # The gait file walks.
     r = run_cli("walk", "--genome", str(root / "best.json"), "--trials", "1", "--seconds", "1",
                 "--json", check=True)  # fmt: skip
@@ -131,6 +140,9 @@ def test_tiny_recipe_end_to_end_from_random(tmp_path):
     assert "1. explore" in page and "2. walk" in page and "uniform random" in page
     assert "generation 0&#x27;s best" in page or "generation 0's best" in page
     assert (root / "stages/01-explore/report.html").is_file()
+    # A stage that has not finished ends the read-back outcomes.
+    (root / "stages/02-walk/status.json").write_text('{"state": "running"}')
+    assert [o.name for o in stage_outcomes(root)[2]] == ["explore"]
 
 
 class _StopAt:
@@ -207,6 +219,8 @@ def test_a_stage_restarts_from_a_fresh_random_population_until_its_pick_walks(tm
         restart_cfg["start"]["kind"] == "uniform random" and restart_cfg["optimizer_options"] == {}
     )
     assert res.stages[0].attempts == 3
+    outs = stage_outcomes(root)[2]  # read back: the same attempts, the last one's pick
+    assert outs[0].attempts == 3 and outs[0].pick == res.stages[0].pick and len(outs) == 2
     assert res.stages[0].evaluations == 3 * (12 + 3)
     # The last attempt's pick goes on (the criterion is never met; the budget ends it).
     sel = json.loads((root / "stages/01-explore-r2/selection.json").read_text())

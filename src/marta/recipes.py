@@ -735,10 +735,14 @@ def _stage_done(stage: Stage, path: Path) -> bool:
     return stage.select_top == 0 or (path / SELECTION).is_file()
 
 
-def _final_gait(
+def pick_gait(
     recipe: Recipe, seed: int, outcomes: list[StageOutcome], root: Path
 ) -> dict[str, Any]:
-    """best.json: the last pick under the last stage's experiment, with provenance."""
+    """A gait file (best.json's form) of the last of `outcomes`' picks, with provenance.
+
+    `run_recipe` writes it for every stage as ``best.json``; `stage_outcomes` with it gives
+    the gait a recipe had after any of its stages (`scripts/recipe_bar_curve.py`).
+    """
     from marta.control.tfs import GENE_NAMES
 
     last = outcomes[-1]
@@ -766,6 +770,41 @@ def _final_gait(
             ],
         },
     }
+
+
+def stage_outcomes(
+    root: str | os.PathLike[str],
+) -> tuple[Recipe, int, list[StageOutcome]]:
+    """The recipe in `root`, its seed and the outcome of each finished stage, in order.
+
+    Read-only: the same outcomes `run_recipe` goes on from (each stage's accepted attempt,
+    every attempt's cost), up to the first stage that has not finished.
+
+    Raises:
+        MartaInputError: `root` is not a recipe directory.
+    """
+    root = Path(root)
+    if not is_recipe_dir(root):
+        raise MartaInputError(f"{root} is not a recipe directory (no {RECIPE})")
+    doc = read_json_object(root / RECIPE)
+    recipe = Recipe.from_dict(doc["recipe"])
+    seed = check_seed("seed", doc.get("seed"))
+    outcomes: list[StageOutcome] = []
+    for i, st in enumerate(recipe.stages):
+        carried = outcomes[-1].learned if outcomes else {}
+        attempts: list[StageOutcome] = []
+        for attempt in range(st.max_restarts + 1):
+            path = stage_dir(root, i, st, attempt)
+            if not _stage_done(st, path):
+                break
+            attempts.append(_outcome(i, st, path, carried))
+            if st.accepts(attempts[-1]):
+                break
+        # Finished: accepted, or out of restarts (run_recipe then goes on with the last).
+        if not attempts or not (st.accepts(attempts[-1]) or len(attempts) > st.max_restarts):
+            break
+        outcomes.append(_merge_attempts(attempts))
+    return recipe, seed, outcomes
 
 
 def _train_stage(
@@ -903,7 +942,7 @@ def run_recipe(
                         f"{attempt + 1}/{st.max_restarts} from a fresh random population"
                     )
             outcomes.append(_merge_attempts(attempts))
-        best = _final_gait(recipe, seed, outcomes, root)
+        best = pick_gait(recipe, seed, outcomes, root)
         atomic_write_json(root / BEST, best)
         current = len(recipe.stages)
         if recipe.bar:
