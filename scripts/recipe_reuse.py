@@ -25,6 +25,7 @@ from marta.config import TrainConfig
 from marta.errors import MartaInputError
 from marta.recipes import (
     RECIPE,
+    SCAN,
     Stage,
     _outcome,
     _stage_done,
@@ -59,7 +60,10 @@ def main(old: Path, new: Path) -> int:
             src, dst = stage_dir(old, i, st, attempt), stage_dir(new, i, st, attempt)
             if not _stage_done(st, src):
                 break
-            want = stage_config(st, stage_seed(seed, i, 0, attempt), pick, carried)
+            start = carried
+            if st.scan and (src / SCAN).is_file():  # the scan chose the learned gains' start
+                start = {**carried, **read_json_object(src / SCAN)["chosen"]}
+            want = stage_config(st, stage_seed(seed, i, 0, attempt), pick, start)
             have = TrainConfig.from_dict(read_json_object(src / CONFIG))
             if want.result_hash() != have.result_hash():
                 print(f"{src}: its config differs from the current stage's; not reused")

@@ -270,3 +270,47 @@ def test_a_stage_learns_balance_gains_and_later_stages_keep_them(tmp_path):
     best = json.loads((root / "best.json").read_text())
     assert best["learned"] == learned
     assert best["experiment"]["controller"]["balance"]["kp_pitch"] == learned["kp_pitch"]
+
+
+def test_a_scan_walks_every_start_value_and_the_fittest_starts_the_stage(tmp_path):
+    tune = replace(TINY.stages[1], name="tune", experiment="ROBUST-N", learn=("swing",),
+                   scan={"swing_lift": (0.0, 0.05, 0.1)}, scan_trials=2, select_top=2,
+                   select_trials=1)  # fmt: skip
+    recipe = replace(TINY, stages=(TINY.stages[0], tune))
+    root = tmp_path / "r"
+    res = train_recipe(recipe, root, seed=6, backend="serial", progress=False, say=_quiet)
+    scan = json.loads((root / "stages/02-tune/scan.json").read_text())
+    assert [c["values"] for c in scan["candidates"]] == [
+        {"swing_lift": v} for v in (0.0, 0.05, 0.1)
+    ]
+    assert scan["trials"] == 2 and scan["fitness_name"] == "FF5"
+    assert scan["seed"] == stage_seed(6, 1, 2)
+    fits = [c["fitness"] for c in scan["candidates"]]
+    assert scan["chosen"] == scan["candidates"][fits.index(max(fits))]["values"]
+    cfg = json.loads((root / "stages/02-tune/config.json").read_text())
+    # The search starts from the chosen lift (the last of x0; swing = swing_lift, swing_toe).
+    names = cfg["experiment"]["learn"]
+    assert cfg["optimizer_options"]["x0"][9 + names.index("swing_lift")] == (
+        scan["chosen"]["swing_lift"]
+    )
+    assert cfg["start"]["scan"] == scan["chosen"]
+    # Its evaluations count in the stage's cost.
+    n_run = len(list(csv.DictReader((root / "stages/02-tune/evaluations.csv").open())))
+    assert res.stages[1].evaluations == n_run + 3 + 2  # training, scan, re-test
+    # Resumed from before the run, the scan is walked again to the same start.
+    again = tmp_path / "again"
+    stop = _StopAt("with cma")
+    with pytest.raises(KeyboardInterrupt):
+        train_recipe(recipe, again, seed=6, backend="serial", progress=False, say=stop)
+    resume_recipe(again, backend="serial", progress=False, say=_quiet)
+    assert _files(again) == _files(root)
+
+
+def test_a_scan_must_name_learned_gains_and_follow_a_pick():
+    tune = replace(TINY.stages[1], experiment="ROBUST-N", learn=("swing",))
+    with pytest.raises(MartaInputError, match="scan names 'kp_pitch'.*allowed: swing_lift"):
+        stage_config(replace(tune, scan={"kp_pitch": (1.0,)}), 1, [0.0] * 9)
+    with pytest.raises(MartaInputError, match="scan needs a previous stage's pick"):
+        stage_config(replace(tune, scan={"swing_lift": (0.1,)}), 1, None)
+    st = replace(tune, scan={"swing_lift": (0.0, 0.1)}, scan_trials=4)
+    assert Stage.from_dict(json.loads(json.dumps(st.to_dict()))) == st

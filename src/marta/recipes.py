@@ -26,6 +26,7 @@ how the first population is drawn; written once), ``status.json``, ``stages/``,
 from __future__ import annotations
 
 import csv
+import itertools
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -56,6 +57,7 @@ RECIPE_FORMAT = "marta-recipe/1"
 RECIPE = "recipe.json"
 STAGES = "stages"
 SELECTION = "selection.json"
+SCAN = "scan.json"
 BAR_DIR = "bar"
 #: Everything a recipe directory may hold (``--force`` replaces nothing else).
 RECIPE_FILES: tuple[str, ...] = (RECIPE, STATUS, STAGES, BEST, BAR_DIR, *REPORT_FILES)
@@ -94,6 +96,12 @@ class Stage:
         learn: Gains the stage learns beside the genome (`Experiment.learn`: the
             walking-balance gains, the waist pitch kp). They start from the previous
             pick's (or the experiment's) values, and later stages keep what was learned.
+        scan: Start values to try for some of the learned gains before training, e.g.
+            ``{"swing_lift": (0.0, 0.035, 0.07)}``: every combination is walked with the
+            previous pick on `scan_trials` common trials, and the fittest (the stage's
+            fitness) is the start (``scan.json``). Each name must be in `learn`. Empty: the
+            experiment's (or the earlier stages') values are the start.
+        scan_trials: Trials per scanned combination (0: the stage's `trials`).
     """
 
     name: str
@@ -115,6 +123,8 @@ class Stage:
     restart_min_up: float = 0.5
     restart_min_dx_m: float = 0.5
     learn: tuple[str, ...] = ()
+    scan: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    scan_trials: int = 0
 
     def accepts(self, outcome: StageOutcome) -> bool:
         """Whether a finished attempt's pick is good enough to go on (no restart).
@@ -155,13 +165,16 @@ class Stage:
             "restart_min_up": self.restart_min_up,
             "restart_min_dx_m": self.restart_min_dx_m,
             "learn": list(self.learn),
+            "scan": {k: list(v) for k, v in self.scan.items()},
+            "scan_trials": self.scan_trials,
         }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Stage:
-        """Inverse of `to_dict` (a recipe.json from before `learn` reads as learning none)."""
+        """Inverse of `to_dict` (a recipe.json from before `learn` or `scan` reads as none)."""
+        scan = {str(k): tuple(float(x) for x in v) for k, v in (d.get("scan") or {}).items()}
         return cls(**{**d, "options": dict(d.get("options") or {}),
-                      "learn": tuple(d.get("learn") or ())})  # fmt: skip
+                      "learn": tuple(d.get("learn") or ()), "scan": scan})  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -258,6 +271,12 @@ _TUNE = Stage(
     # (RESULTS §13); FF7, like FF5, pays for distance walked upright.
     select_by="fitness",
     learn=("all", "swing", "floor"),
+    # One starting lift does not suit every genome: ROBUST-N's 0.07 rad and floor gain
+    # -0.3 dropped seed 2's generation-0 mean fitness to a third of seed 1's (RESULTS §14).
+    # So the pick walks every combination first, each condition twice, and the fittest
+    # under FF7 is the start; 0 and 0 keep the robust stage's gait as it was.
+    scan={"swing_lift": (0.0, 0.035, 0.07), "floor_pitch": (0.0, -0.3)},
+    scan_trials=30,
 )
 
 #: The tune stage again from its pick, on twice the trials. The tune stage's 8 fittest
@@ -273,6 +292,7 @@ _HARDEN = replace(
     trials=30,
     sigma0=0.005,
     select_by="trials_up",
+    scan={},  # it goes on from the tune pick's learned values
 )
 
 
@@ -401,9 +421,22 @@ def stage_config(
         raise MartaInputError(
             f"stage {stage.name}: select_by = {stage.select_by!r}; allowed: trials_up, fitness"
         )
+    learn = parse_learn(stage.learn)
+    for name, values in stage.scan.items():
+        if name not in learn:
+            raise MartaInputError(
+                f"stage {stage.name}: scan names {name!r}, which it does not learn; "
+                f"allowed: {', '.join(learn) or 'none (the stage learns no gain)'}"
+            )
+        if not values:
+            raise MartaInputError(f"stage {stage.name}: scan {name!r} has no values")
+    if stage.scan and pick is None:
+        raise MartaInputError(f"stage {stage.name}: scan needs a previous stage's pick")
+    if stage.scan_trials < 0:
+        raise MartaInputError(f"stage {stage.name}: scan_trials = {stage.scan_trials} must be >= 0")
     options = dict(stage.options)
     exp, _ = resolve_experiment(stage.experiment)
-    exp = replace(exp.with_learned(learned or {}), learn=parse_learn(stage.learn))
+    exp = replace(exp.with_learned(learned or {}), learn=learn)
     if pick is not None:
         genome = [float(v) for v in pick]  # `resolve` appends the learned gains
         if stage.optimizer == "cma":
@@ -689,6 +722,81 @@ def _selection(
     }
 
 
+def _scan(
+    stage: Stage,
+    index: int,
+    attempt: int,
+    seed: int,
+    pick: Sequence[float],
+    learned: Mapping[str, float] | None,
+    execution: Any,
+    say: Say,
+) -> dict[str, Any]:
+    """Walk every combination of `stage.scan`'s start values with `pick` on common trials.
+
+    Returns ``scan.json``'s content: the candidates in grid order with their mean fitness
+    (the stage's), trials up and mean dx, and ``chosen``, the fittest (the first on a tie).
+    """
+    from marta.control.tfs import GENE_NAMES
+    from marta.evaluation import EvalSpec, make_evaluator
+
+    cfg = stage_config(stage, stage_seed(seed, index, 0, attempt), pick, learned)
+    names = tuple(stage.scan)
+    cols = (*GENE_NAMES, *cfg.experiment.learn)
+    x0 = [float(v) for v in cfg.optimizer_options["x0"]]
+    grid = list(itertools.product(*(stage.scan[n] for n in names)))
+    vectors = []
+    for combo in grid:
+        v = list(x0)
+        for n, value in zip(names, combo, strict=True):
+            v[cols.index(n)] = float(value)
+        vectors.append(v)
+    scan_seed = stage_seed(seed, index, 2, attempt)
+    trials = stage.scan_trials or cfg.trials
+    spec = EvalSpec.make(cfg.experiment, cfg.fitness, trials, cfg.seconds, scan_seed)
+    say(
+        f"stage {index + 1} ({stage.name}): scanning {len(grid)} start values of "
+        f"{', '.join(names)} on {trials} common {cfg.seconds:g} s trials"
+    )
+    t0 = time.perf_counter()
+    with make_evaluator(spec, execution.backend, execution.workers, execution.ray_address) as ev:
+        results = ev.evaluate([0] * len(vectors), np.array(vectors))  # common random numbers
+    cands = []
+    for combo, res in zip(grid, results, strict=True):
+        ok = res.status == "ok"
+        cands.append(
+            {
+                "values": dict(zip(names, (float(c) for c in combo), strict=True)),
+                "fitness": float(res.fitness) if ok else None,
+                "trials_up": sum(not t["fell"] for t in res.trials) if ok else 0,
+                "mean_dx_m": float(np.mean([t["dx_m"] for t in res.trials])) if ok else 0.0,
+                "status": res.status,
+            }
+        )
+    best = max(
+        range(len(cands)),
+        key=lambda k: (cands[k]["fitness"] if cands[k]["fitness"] is not None else -np.inf, -k),
+    )
+    return {
+        "seed": scan_seed,
+        "trials": trials,
+        "seconds": cfg.seconds,
+        "fitness_name": cfg.fitness,
+        "evaluations": len(cands),
+        "wall_seconds": time.perf_counter() - t0,
+        "candidates": cands,
+        "chosen": cands[best]["values"],
+    }
+
+
+def _scan_cost(path: Path) -> tuple[int, float]:
+    """Evaluations and wall time [s] of a stage attempt's scan (0, 0.0 without one)."""
+    if not (path / SCAN).is_file():
+        return 0, 0.0
+    doc = read_json_object(path / SCAN)
+    return int(doc["evaluations"]), float(doc["wall_seconds"])
+
+
 def _write_status(root: Path, state: str, stage: int) -> None:
     atomic_write_json(root / STATUS, {"state": state, "stage": stage, "pid": os.getpid()})
 
@@ -701,9 +809,10 @@ def _outcome(
     from marta.rundir import RunDir
 
     run = RunDir.read(path)
-    evals = int(run.n_evaluations or 0)
+    scan_evals, scan_wall = _scan_cost(path)
+    evals = int(run.n_evaluations or 0) + scan_evals
     walls = run.history.get("wall_seconds")
-    wall = float(walls[-1]) if walls is not None and len(walls) else 0.0
+    wall = (float(walls[-1]) if walls is not None and len(walls) else 0.0) + scan_wall
     best_fit = float(run.best.get("fitness", float("nan")))
     sel_file = path / SELECTION
     if stage.select_top > 0 and sel_file.is_file():
@@ -824,9 +933,18 @@ def _train_stage(
     from marta.api import _run_training
     from marta.runs import Run
 
-    cfg = stage_config(st, stage_seed(seed, i, 0, attempt), pick, learned)
     again = f", restart {attempt}" if attempt else ""
     say(f"stage {i + 1}/{len(recipe.stages)}: {st.name}{again} ({st.description})")
+    scan = None
+    if st.scan and pick is not None:
+        # Deterministic, so a scan lost to a crash before it was written is walked again.
+        if (path / SCAN).is_file():
+            scan = read_json_object(path / SCAN)
+        else:
+            scan = _scan(st, i, attempt, seed, pick, learned, execution, say)
+        learned = {**(learned or {}), **scan["chosen"]}
+        say(f"stage {i + 1} ({st.name}): starting from {scan['chosen']}")
+    cfg = stage_config(st, stage_seed(seed, i, 0, attempt), pick, learned)
     if (path / CONFIG).is_file():
         run = Run.open(path)
         if run.config.result_hash() != cfg.result_hash():
@@ -838,12 +956,15 @@ def _train_stage(
             start_record(recipe, seed) | {"seed": cfg.seed}
             if pick is None
             else {"kind": "previous stage's pick", "stage": recipe.stages[i - 1].name}
+            | ({"scan": scan["chosen"]} if scan is not None else {})
         )
         extra = {
             "recipe": {"name": recipe.name, "seed": seed, "stage": st.name, "attempt": attempt},
             "start": start,
         }
         run = Run.create(path, cfg, execution={**execution.record(), **extra})
+    if scan is not None and not (path / SCAN).is_file():
+        atomic_write_json(path / SCAN, scan)
     try:
         if not run.done:
             _run_training(run, execution, progress, say)
