@@ -49,19 +49,24 @@ def summarise(root: Path, dx_min: float) -> dict:
                     walker = {"evaluations": offset_ev + ev + hit["evaluations"],
                               "wall_s": offset_wall + wall + hit["wall_s"],
                               "stage": spec["name"], "dx_m": hit["dx_m"]}  # fmt: skip
-            sel_file = d / "selection.json"
-            if sel_file.is_file():
-                sel = json.loads(sel_file.read_text())
-                n += int(sel["evaluations"])
-                w += float(sel["wall_seconds"])
+            for extra in ("selection.json", "scan.json"):  # the re-test's, the scan's cost
+                if (d / extra).is_file():
+                    doc_x = json.loads((d / extra).read_text())
+                    n += int(doc_x["evaluations"])
+                    w += float(doc_x["wall_seconds"])
             ev += n
             wall += w
         pick = None
         if done and (done[-1] / "selection.json").is_file():
             top = json.loads((done[-1] / "selection.json").read_text())["ranking"][0]
             pick = {k: top[k] for k in ("trials_up", "trials", "mean_dx_m", "mean_time_s")}
+        scan = None
+        if done and (done[-1] / "scan.json").is_file():
+            scan = json.loads((done[-1] / "scan.json").read_text())
+            scan = {"chosen": scan["chosen"], "candidates": scan["candidates"]}
         stages.append({"name": spec["name"], "attempts": len(done), "evaluations": ev,
-                       "wall_s": wall, "pick_retest": pick})  # fmt: skip
+                       "wall_s": wall, "pick_retest": pick,
+                       **({"scan": scan} if scan else {})})  # fmt: skip
         offset_ev += ev
         offset_wall += wall
     bar_file = root / "bar" / "bar.json"

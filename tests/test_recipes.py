@@ -297,6 +297,9 @@ def test_a_scan_walks_every_start_value_and_the_fittest_starts_the_stage(tmp_pat
     # Its evaluations count in the stage's cost.
     n_run = len(list(csv.DictReader((root / "stages/02-tune/evaluations.csv").open())))
     assert res.stages[1].evaluations == n_run + 3 + 2  # training, scan, re-test
+    page = (root / "report.html").read_text()  # the report shows the scan and its cost
+    assert "scanned 3 starts; started from swing_lift" in page
+    assert f'<td class="num">{n_run + 3 + 2}</td>' in page
     # Resumed from before the run, the scan is walked again to the same start.
     again = tmp_path / "again"
     stop = _StopAt("with cma")

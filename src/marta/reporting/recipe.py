@@ -147,9 +147,11 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
                 break
             run = RunDir.read(path)
             sel = read_json_object(path / "selection.json", required=False) or None
+            scan = read_json_object(path / "scan.json", required=False) or None
             name = f"{idx + 1}. {spec['name']}" + (f" (restart {k})" if k else "")
             stages.append({"stage": spec, "name": name, "path": path, "run": run,
-                           "history": run.history, "selection": sel})  # fmt: skip
+                           "history": run.history, "selection": sel,
+                           "scan": scan})  # fmt: skip
             if run.best:
                 build_report(path, video=False, quiet=True)
     if not stages:
@@ -191,19 +193,24 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
     total_ev = 0
     rows = []
     for s in stages:
-        st, run, sel = s["stage"], s["run"], s["selection"]
-        ev = int(run.n_evaluations or 0) + (int(sel["evaluations"]) if sel else 0)
+        st, run, sel, scan = s["stage"], s["run"], s["selection"], s["scan"]
+        extra = [d for d in (sel, scan) if d]  # the re-test's and the scan's cost
+        ev = int(run.n_evaluations or 0) + sum(int(d["evaluations"]) for d in extra)
         walls = run.history.get("wall_seconds")
-        wall = (float(walls[-1]) if walls is not None and len(walls) else 0.0) + (
-            float(sel["wall_seconds"]) if sel else 0.0
+        wall = (float(walls[-1]) if walls is not None and len(walls) else 0.0) + sum(
+            float(d["wall_seconds"]) for d in extra
         )
+        what = st["description"]
+        if scan:
+            chosen = ", ".join(f"{k} {v:g}" for k, v in scan["chosen"].items())
+            what += f" (scanned {len(scan['candidates'])} starts; started from {chosen})"
         total_ev += ev
         top = sel["ranking"][0] if sel else None
         retest = (
             f"{top['trials_up']}/{top['trials']} up, dx {top['mean_dx_m']:.2f} m" if top else "-"
         )
         rows.append([
-            s["name"], st["description"], st["experiment"], st["optimizer"],
+            s["name"], what, st["experiment"], st["optimizer"],
             f"{st['trials']} × {st['seconds']:g} s", ev, f"{wall / 60:.1f} min",
             run.best.get("fitness"), retest, run.state,
         ])  # fmt: skip
