@@ -290,8 +290,9 @@ def test_a_scan_walks_every_start_value_and_the_fittest_starts_the_stage(tmp_pat
     cfg = json.loads((root / "stages/02-tune/config.json").read_text())
     # The search starts from the chosen lift (the last of x0; swing = swing_lift, swing_toe).
     names = cfg["experiment"]["learn"]
-    assert cfg["optimizer_options"]["x0"][9 + names.index("swing_lift")] == (
-        scan["chosen"]["swing_lift"]
+    assert (
+        cfg["optimizer_options"]["x0"][9 + names.index("swing_lift")]
+        == (scan["chosen"]["swing_lift"])
     )
     assert cfg["start"]["scan"] == scan["chosen"]
     # Its evaluations count in the stage's cost.
