@@ -37,6 +37,18 @@ def _json(doc: dict) -> dict:
     return json.loads(json.dumps(doc))
 
 
+def _fail(item: dict) -> str:
+    """A failed bar item in a few words: its survival, or the flat floor's figures."""
+    if "survival" in item:
+        name = item["item"].split(" (")[0]
+        per = item.get("per_variant") or {}
+        if len(per) > 1:
+            worst = min(per, key=per.__getitem__)
+            return f"{name} {item['survival']:.0%} ({worst})"
+        return f"{name} {item['survival']:.0%}"
+    return f"flat {item['trials_up']}/{item['trials']} up, {item['mean_dx_m']:.2f} m"
+
+
 def curve(root: Path, work: Path, workers: int | None) -> list[dict]:
     """One recipe directory's rows: one per finished stage."""
     recipe, seed, outcomes = stage_outcomes(root)
@@ -76,11 +88,7 @@ def curve(root: Path, work: Path, workers: int | None) -> list[dict]:
                 "items_passed": bar["items_passed"],
                 "items": len(bar["items"]),
                 "passed": bool(bar["passed"]),
-                "fails": [
-                    f"{it['item']}: {it.get('survival', it.get('trials_up'))}"
-                    for it in bar["items"]
-                    if not it["passed"]
-                ],
+                "fails": [_fail(it) for it in bar["items"] if not it["passed"]],
                 "bar": source,
             }
         )
