@@ -340,8 +340,8 @@ RECIPES: dict[str, Recipe] = {
         _GA_EXPLORE,
         "random population -> the thesis's GA, restarted until its pick walks -> CMA-ES "
         "walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
-        "clearance and the floor feed-forward learned -> the same on twice the trials -> "
-        "the bar",
+        "clearance and the floor feed-forward learned from a scanned start, survival first "
+        "(FF7) -> the same on twice the trials -> the bar",
     ),
     "robust-qd": _robust(
         "robust-qd",
