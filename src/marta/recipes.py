@@ -743,7 +743,8 @@ def _scan(
     cfg = stage_config(stage, stage_seed(seed, index, 0, attempt), pick, learned)
     names = tuple(stage.scan)
     cols = (*GENE_NAMES, *cfg.experiment.learn)
-    x0 = [float(v) for v in cfg.optimizer_options["x0"]]
+    opts = cfg.optimizer_options  # CMA-ES starts from x0, the GA from one seeded genome
+    x0 = [float(v) for v in (opts["x0"] if "x0" in opts else opts["initial_population"][0])]
     grid = list(itertools.product(*(stage.scan[n] for n in names)))
     vectors = []
     for combo in grid:
