@@ -498,6 +498,30 @@ def _robust_n() -> Experiment:
     return replace(base, controller=replace(base.controller, balance=bal))
 
 
+#: ROBUST-O's trials: ROBUST-N's 15 and three more 5 mm bump layouts (503-505; the last with
+#: 20 ms of latency). Bumps were the item every recipe pick failed on the bar (RESULTS §14,
+#: §15), and off the bar the shipped gait stayed up on layout 601 in only 6 of 8 trials
+#: against 9 of 10 on the bar's: with two layouts a genome can learn the layouts, not bumps.
+#: Pushes, which every tune pick passed, keep their four trials.
+VARIED_BUMP_CONDITIONS: tuple[TrialCondition, ...] = (
+    *MIXED_CONDITIONS,
+    TrialCondition.make({"kind": "bumps", "height_mm": 5.0, "seed": 503}),
+    TrialCondition.make({"kind": "bumps", "height_mm": 5.0, "seed": 504}),
+    TrialCondition.make({"kind": "bumps", "height_mm": 5.0, "seed": 505}, latency_ms=20.0),
+)
+
+
+def _robust_o() -> Experiment:
+    return replace(
+        _robust_n(),
+        name="ROBUST-O",
+        description="ours: ROBUST-N's 15 trials plus three more 5 mm bump layouts, one with "
+        "20 ms of latency (18 trials)",
+        conditions=VARIED_BUMP_CONDITIONS,
+        trials=len(VARIED_BUMP_CONDITIONS),
+    )
+
+
 def _robust_d() -> Experiment:
     b = _robust_b()
     return replace(
@@ -606,6 +630,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         _robust_l(),
         _robust_m(),
         _robust_n(),
+        _robust_o(),
     )
 }
 

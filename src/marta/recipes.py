@@ -248,48 +248,50 @@ _GA_EXPLORE = replace(
 
 
 #: Recipe robust's fourth stage: the balance gains, swing clearance and floor feed-forward
-#: learned with the genome, from ROBUST-N's starting values.
+#: learned with the genome, from a scanned start, under ROBUST-O's varied bump layouts.
 _TUNE = Stage(
     "tune",
     "CMA-ES over the genome, its balance and waist gains, the swing foot's "
-    "clearance and the floor feed-forward (a genome extension) under ROBUST-N",
-    "ROBUST-N",
+    "clearance and the floor feed-forward (a genome extension) under ROBUST-O",
+    # Five bump layouts, not two: bumps were the item every recipe pick failed on the bar
+    # (RESULTS §14, §15).
+    "ROBUST-O",
     "cma",
-    generations=16,
-    trials=15,
+    generations=11,
+    trials=18,
     seconds=20.0,
-    # Survival first: under FF5 the picks walked 1.3x faster than the bar needs and stayed
-    # up in only 12-26 of 30 fresh trials (RESULTS §14); FF7 pays speed only up to 0.25 m/s
-    # and charges a fall a whole trial.
-    fitness="FF7",
+    # FF5, not FF7: under FF7 seed 1's picks slowed to 6.25 m in 35 s (under the bar's 7 m)
+    # and passed 3 of 6 items, under FF5 5 of 6 (RESULTS §14, §15); the harden stage's
+    # re-test by trials up is what guards survival.
+    fitness="FF5",
     # Smaller still: over the 18-D vector, 0.02 dropped the mean of ten samples
     # around a ROBUST-D pick from 364 to 73 (0.005: 309; RESULTS §13).
     sigma0=0.008,
     select_top=8,
-    select_trials=30,
+    select_trials=36,
     # By fitness, not trials up: ranked by trials up, seed 3 picked a stander
-    # (RESULTS §13); FF7, like FF5, pays for distance walked upright.
+    # (RESULTS §13).
     select_by="fitness",
     learn=("all", "swing", "floor"),
     # One starting lift does not suit every genome: ROBUST-N's 0.07 rad and floor gain
-    # -0.3 dropped seed 2's generation-0 mean fitness to a third of seed 1's (RESULTS §14).
-    # So the pick walks every combination first, each condition twice, and the fittest
-    # under FF7 is the start; 0 and 0 keep the robust stage's gait as it was.
+    # -0.3 dropped seed 2's generation-0 mean fitness to a third of seed 1's (RESULTS §14),
+    # and the scan chose a different start for each seed (RESULTS §15). So the pick walks
+    # every combination first, each condition twice, and the fittest is the start; 0 and 0
+    # keep the robust stage's gait as it was.
     scan={"swing_lift": (0.0, 0.035, 0.07), "floor_pitch": (0.0, -0.3)},
-    scan_trials=30,
+    scan_trials=36,
 )
 
 #: The tune stage again from its pick, on twice the trials. The tune stage's 8 fittest
-#: stayed up in only 19-26 of 30 fresh trials: ranked on one trial per condition, the
-#: fittest are the luckiest (RESULTS §14). Twice the trials halve the ranking's variance;
-#: a smaller step stays on the tune pick's island.
+#: stayed up in only 19-26 of 30 fresh trials (RESULTS §14): one trial per condition
+#: ranks luck.
 _HARDEN = replace(
     _TUNE,
     name="harden",
-    description="CMA-ES from the tune pick with every ROBUST-N condition walked twice per "
+    description="CMA-ES from the tune pick with every ROBUST-O condition walked twice per "
     "genome: against the winner's curse of one trial per condition",
-    generations=6,
-    trials=30,
+    generations=4,
+    trials=36,
     sigma0=0.005,
     select_by="trials_up",
     scan={},  # it goes on from the tune pick's learned values
@@ -340,8 +342,8 @@ RECIPES: dict[str, Recipe] = {
         _GA_EXPLORE,
         "random population -> the thesis's GA, restarted until its pick walks -> CMA-ES "
         "walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
-        "clearance and the floor feed-forward learned from a scanned start, survival first "
-        "(FF7) -> the same on twice the trials -> the bar",
+        "clearance and the floor feed-forward learned from a scanned start, on five bump "
+        "layouts (ROBUST-O) -> the same on twice the trials -> the bar",
     ),
     "robust-qd": _robust(
         "robust-qd",
