@@ -139,3 +139,20 @@ def test_toe_mode_round_trips_and_reaches_the_simulator():
     assert experiment_from_dict(exp.to_dict()) == exp and exp.sim_config().toe == "compliant"
     with pytest.raises(MartaInputError, match="toe = 'x'"):
         replace(plain, toe="x")
+
+
+def test_training_bump_layouts_are_varied_and_never_the_bars():
+    from marta.robustness import BUMP_LAYOUT_SEED
+
+    layouts = {
+        name: [dict(c.scene)["seed"] for c in e.conditions
+               if c.scene is not None and dict(c.scene)["kind"] == "bumps"]
+        for name, e in EXPERIMENTS.items()
+    }  # fmt: skip
+    assert all(s < BUMP_LAYOUT_SEED for seeds in layouts.values() for s in seeds)
+    # ROBUST-O is ROBUST-N plus three more layouts, one walked with latency.
+    o, n = EXPERIMENTS["ROBUST-O"], EXPERIMENTS["ROBUST-N"]
+    assert o.conditions[: len(n.conditions)] == n.conditions and o.trials == len(o.conditions)
+    assert sorted(layouts["ROBUST-O"]) == [501, 502, 503, 504, 505]
+    assert o.controller == n.controller
+    assert [c.latency_ms for c in o.conditions[len(n.conditions) :]] == [0.0, 0.0, 20.0]
