@@ -501,7 +501,8 @@ def _robust_n() -> Experiment:
 #: ROBUST-O's trials: ROBUST-N's 15 and three more 5 mm bump layouts (503-505; the last with
 #: 20 ms of latency). Bumps were the item every recipe pick failed on the bar (RESULTS §14,
 #: §15), and off the bar the shipped gait stayed up on layout 601 in only 6 of 8 trials
-#: against 9 of 10 on the bar's: with two layouts a genome can learn the layouts, not bumps.
+#: against 9 of 10 on the bar's (RESULTS §16): with two layouts a genome can learn the
+#: layouts, not bumps.
 #: Pushes, which every tune pick passed, keep their four trials.
 VARIED_BUMP_CONDITIONS: tuple[TrialCondition, ...] = (
     *MIXED_CONDITIONS,
