@@ -257,11 +257,13 @@ _TUNE = Stage(
     # (RESULTS §14, §15).
     "ROBUST-O",
     "cma",
+    # 11 generations here and 4 in harden keep the five stages under an hour on 2 cores
+    # (49-50 min, RESULTS §16; §15's 16 and 6 took 63).
     generations=11,
     trials=18,
     seconds=20.0,
     # FF5, not FF7: under FF7 seed 1's picks slowed to 6.25 m in 35 s (under the bar's 7 m)
-    # and passed 3 of 6 items, under FF5 5 of 6 (RESULTS §14, §15); the harden stage's
+    # and passed 3 of 6 items, under FF5 5 of 6 (RESULTS §14-§16); the harden stage's
     # re-test by trials up is what guards survival.
     fitness="FF5",
     # Smaller still: over the 18-D vector, 0.02 dropped the mean of ten samples
@@ -283,8 +285,9 @@ _TUNE = Stage(
 )
 
 #: The tune stage again from its pick, on twice the trials. The tune stage's 8 fittest
-#: stayed up in only 19-26 of 30 fresh trials (RESULTS §14): one trial per condition
-#: ranks luck.
+#: stayed up in only 19-26 of 30 fresh trials: ranked on one trial per condition, the
+#: fittest are the luckiest (RESULTS §14). Twice the trials halve the ranking's variance;
+#: a smaller step stays on the tune pick's island.
 _HARDEN = replace(
     _TUNE,
     name="harden",
