@@ -254,7 +254,8 @@ _TUNE = Stage(
     "CMA-ES over the genome, its balance and waist gains, the swing foot's "
     "clearance and the floor feed-forward (a genome extension) under ROBUST-O",
     # Five bump layouts, not two: bumps were the item every recipe pick failed on the bar
-    # (RESULTS §14, §15).
+    # (RESULTS §14, §15). They did not lift bumps either (50-60 %, RESULTS §16): this stage
+    # refines the robust stage's genome only locally.
     "ROBUST-O",
     "cma",
     # 11 generations here and 4 in harden keep the five stages under an hour on 2 cores
