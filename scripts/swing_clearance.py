@@ -21,6 +21,7 @@ from typing import Any
 import marta
 from marta import scenes
 from marta.atomic import atomic_write_json
+from marta.robustness import BUMP_LAYOUT_SEED, DEFAULT_SEED
 
 SEED = 4242
 CONDITIONS = ("flat 35 s", "bumps 5 mm", "latency 20 ms", "slope up 3°", "slope down 3°")
@@ -66,8 +67,9 @@ def main() -> None:
     ap.add_argument("--bump-layout", type=int, default=501, help="bump layout seed (< 1000)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
-    if a.seed == 7001 or a.bump_layout >= 1000:
-        ap.error("seed 7001 and bump layouts 1000+ are the bar's; choose others")
+    if a.seed == DEFAULT_SEED or a.bump_layout >= BUMP_LAYOUT_SEED:
+        ap.error(f"seed {DEFAULT_SEED} and bump layouts {BUMP_LAYOUT_SEED}+ are the bar's; "
+                 "choose others")  # fmt: skip
     base = marta.load_gait(a.gait)
     folder = Path(a.out).parent / "scenes"
     folder.mkdir(parents=True, exist_ok=True)
