@@ -3,9 +3,11 @@ import pytest
 
 from conftest import GENOME
 from marta.control.tfs import genome_from_dict
-from marta.experiments import get_experiment
+from marta.experiments import EXPERIMENTS, get_experiment
 from marta.fitness import FITNESS, EpisodeSummary
+from marta.gait import load_gait
 from marta.rollout import run_trial, save_log, trial_seed
+from marta.sim.simulator import Simulator
 
 G = genome_from_dict(GENOME)
 
@@ -61,3 +63,18 @@ def test_same_seed_same_trial():
     b = run_trial(e, G, 5, 2.0)
     assert a.to_dict() == b.to_dict()
     assert a.perturbation["servo_gain_scale"] != 1.0
+
+
+@pytest.mark.parametrize("name", sorted(EXPERIMENTS))
+def test_unlogged_trial_equals_logged_trial(name):
+    # The training loop refreshes only what the controller declares it reads
+    # (`DecoupledController.reads`); a logged trial refreshes everything. A part read but
+    # not declared goes stale in training alone, so the videos and pushed trials would walk
+    # a different controller from the one trained (the floor feed-forward's foot IMUs did).
+    exp = get_experiment(name)
+    g = load_gait().genome
+    sim = Simulator(exp.sim_config())
+    a = run_trial(exp, g, 5, 3.0, sim=sim)
+    b = run_trial(exp, g, 5, 3.0, log=True)
+    assert (a.dx_m, a.dy_m, a.time_s, a.fell) == (b.dx_m, b.dy_m, b.time_s, b.fell)
+    assert sim.data.qpos.tobytes() == b.log["qpos"][-1].tobytes()

@@ -143,9 +143,11 @@ class DecoupledController:
     def reads(self) -> StateReads:
         """The parts of the state `act` reads; `rollout.run_trial` refreshes only these.
 
-        t, and the imu_rpy/imu_gyro rows of the chest (waist PID) and of pelvis and feet
-        (ANK-02/03 feedback); never q or foot_force. Keep this in step with `act` and the
-        parts it calls (tests/test_bench.py compares run_trial with a full refresh).
+        t, and the imu_rpy/imu_gyro rows of the chest (waist PID), of the pelvis (balance
+        feedback) and of the feet (ANK-02/03 feedback, the floor feed-forward's estimate);
+        foot_force with the balance feedback; never q. Keep this in step with `act` and the
+        parts it calls (tests/test_rollout.py compares every experiment's unlogged trial
+        with a logged one, which refreshes everything).
         """
         rows = 0
         if self._waist_act is not None:
@@ -154,6 +156,11 @@ class DecoupledController:
             rows = len(robot.IMUS)  # pelvis and both feet (rows 1..3)
         if self.balance is not None:
             rows = max(rows, robot.IMU_INDEX["pelvis"] + 1)
+            b = self.balance.config
+            if b.floor_pitch != 0.0 or b.floor_roll != 0.0:
+                # The floor estimate is the loaded soles' tilt: without these rows it froze
+                # at the first step's reading in every unlogged trial (RESULTS §17).
+                rows = len(robot.IMUS)
         return StateReads(imu_rows=rows, joints=False, foot_force=self.balance is not None)
 
     def reset(self, state: RobotState) -> None:
