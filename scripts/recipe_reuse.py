@@ -9,8 +9,11 @@ resolved ``config.json`` match the current recipe's exactly (the config hash tha
 runs only what is left. Stage wall times stay as recorded, so the recipe's wall time is the
 sum over its stages either way.
 
+``--stages N`` reuses at most the first N stages: for a code change that alters what the
+later stages compute while their definitions stay the same (RESULTS §17).
+
 Usage:
-    python scripts/recipe_reuse.py runs/recipe/robust_s1 runs/recipe2/robust_s1
+    python scripts/recipe_reuse.py runs/recipe/robust_s1 runs/recipe2/robust_s1 [--stages N]
     marta resume runs/recipe2/robust_s1 --workers 2
 """
 
@@ -38,8 +41,8 @@ from marta.recipes import (
 from marta.rundir import CONFIG, read_json_object
 
 
-def main(old: Path, new: Path) -> int:
-    """Make `new` from `old`'s reusable stages; returns the exit code."""
+def main(old: Path, new: Path, most: int | None = None) -> int:
+    """Make `new` from `old`'s reusable stages (at most `most`); returns the exit code."""
     doc = read_json_object(old / RECIPE)
     recipe = get_recipe(doc["recipe"]["name"])
     seed = int(doc["seed"])
@@ -50,7 +53,7 @@ def main(old: Path, new: Path) -> int:
     atomic_write_json(new / RECIPE, recipe_doc(recipe, seed, new))
     pick, carried = None, {}
     for i, st in enumerate(recipe.stages):
-        if i >= len(old_stages):
+        if i >= len(old_stages) or (most is not None and i >= most):
             break
         if Stage.from_dict(old_stages[i]) != st:
             print(f"stage {i + 1} ({st.name}): definition changed; not reused")
@@ -81,11 +84,15 @@ def main(old: Path, new: Path) -> int:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
+    argv = sys.argv[1:]
+    most = None
+    if len(argv) == 4 and argv[2] == "--stages" and argv[3].isdigit():
+        most, argv = int(argv[3]), argv[:2]
+    if len(argv) != 2:
         print(__doc__.split("Usage:")[1].strip(), file=sys.stderr)
         raise SystemExit(2)
     try:
-        raise SystemExit(main(Path(sys.argv[1]), Path(sys.argv[2])))
+        raise SystemExit(main(Path(argv[0]), Path(argv[1]), most))
     except MartaInputError as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -477,9 +477,12 @@ def _robust_m() -> Experiment:
 #: ROBUST-N's starting swing clearance [rad] and floor feed-forward [rad/rad, s]. The lift
 #: was measured by hand off the bar (trial seed 4242, bump layout 501): on a ROBUST-D gait
 #: 0.07 took 5 mm bumps from 1/6 to 4/6 and the flat 35 s from 6.9 m to 8.3 m (RESULTS §14);
-#: the floor gain starts half-way to the −0.6 chosen for robust-m (RESULTS §13).
+#: the floor gain starts half-way to the −0.6 chosen for robust-m (RESULTS §13). Its filter's
+#: tau is 5 s, not 2: once the foot IMUs were read live, 2 s let bump edges and toe-off
+#: wobble the estimate (±1.4° on a 3° slope) and the shipped gait fell downhill; off the bar
+#: (seed 4646) tau 2 / 5 / 10 s lost 4 / 2 / 3 of 120 trials (RESULTS §17).
 ROBUST_N_SWING_LIFT = 0.07
-ROBUST_N_FLOOR = (-0.3, 2.0)
+ROBUST_N_FLOOR = (-0.3, 5.0)
 
 
 def _robust_n() -> Experiment:
