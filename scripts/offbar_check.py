@@ -22,6 +22,7 @@ from typing import Any
 import marta
 from marta import scenes
 from marta.atomic import atomic_write_json
+from marta.robustness import DEFAULT_SEED
 
 SCENES = {
     "up": lambda: scenes.slope(3.0, "up"),
@@ -59,8 +60,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=4343)
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
-    if a.seed == 7001:
-        ap.error("seed 7001 is the bar's; choose another")
+    if a.seed == DEFAULT_SEED:
+        ap.error(f"seed {DEFAULT_SEED} is the bar's; choose another")
     base = marta.load_gait(a.gait)
     folder = Path(a.out).parent / "offbar_scenes"
     folder.mkdir(parents=True, exist_ok=True)
