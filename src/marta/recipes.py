@@ -324,15 +324,20 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
             ),
             Stage(
                 "robust",
-                "CMA-ES from the walk pick under ROBUST-D's slopes, bumps, pushes and latency",
-                "ROBUST-D",
+                "CMA-ES from the walk pick under ROBUST-O's slopes, five bump layouts, "
+                "pushes and latency, with its swing clearance and floor feed-forward",
+                # ROBUST-O, not ROBUST-D: the genome still moves here (sigma0 0.02), and
+                # tune and harden only refine it (RESULTS §16), so this is where it must
+                # see bumps and latency. From seed 1's walk pick, 12 generations under
+                # ROBUST-O passed 4 of 6 bar items, 20 under ROBUST-D 1 (RESULTS §16-§17).
+                "ROBUST-O",
                 "cma",
-                generations=20,
-                trials=11,
+                generations=12,
+                trials=18,
                 seconds=20.0,
                 sigma0=0.02,
                 select_top=8,
-                select_trials=11,
+                select_trials=18,
             ),
             _TUNE,
             _HARDEN,
