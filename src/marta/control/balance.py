@@ -170,6 +170,9 @@ class BalanceController:
         self._floor: list[float] | None = None
         self._floor_alpha = min(1.0, ctrl_dt / config.floor_tau_s)  # per control step
         self._swing = config.swing_lift != 0.0 or config.swing_toe != 0.0
+        #: Whether `act` reads the feet's IMUs (the floor feed-forward is on); the
+        #: controller's `reads` declares them from this.
+        self.uses_floor = config.floor_pitch != 0.0 or config.floor_roll != 0.0
 
     def reset(self) -> None:
         """Clear the integrals and the floor estimate."""
@@ -208,7 +211,7 @@ class BalanceController:
         step_r = c.step_roll * (er + 0.1 * wr)
         lim = c.limit_rad
         floor_p = floor_r = 0.0
-        if c.floor_pitch != 0.0 or c.floor_roll != 0.0:
+        if self.uses_floor:
             floor_p, floor_r = self._floor_estimate(state, share, total)
         for side in (0, 1):
             w = share[side]

@@ -156,8 +156,7 @@ class DecoupledController:
             rows = len(robot.IMUS)  # pelvis and both feet (rows 1..3)
         if self.balance is not None:
             rows = max(rows, robot.IMU_INDEX["pelvis"] + 1)
-            b = self.balance.config
-            if b.floor_pitch != 0.0 or b.floor_roll != 0.0:
+            if self.balance.uses_floor:
                 # The floor estimate is the loaded soles' tilt: without these rows it froze
                 # at the first step's reading in every unlogged trial (RESULTS §17).
                 rows = len(robot.IMUS)
