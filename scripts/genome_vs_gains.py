@@ -14,12 +14,13 @@ from __future__ import annotations
 import argparse
 import itertools
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 import marta
 from marta import scenes
 from marta.atomic import atomic_write_json
-from marta.robustness import BUMP_LAYOUT_SEED, DEFAULT_SEED
+from marta.robustness import off_bar_problem
 
 LAYOUTS = (601, 602)
 
@@ -28,8 +29,7 @@ def _cell(task: tuple[str, str, str, str, int, int, int, str]) -> dict:
     a, b, genome_of, controller_of, layout, trials, seed, folder = task
     gaits = {"A": marta.load_gait(None if a == "shipped" else a),
              "B": marta.load_gait(None if b == "shipped" else b)}  # fmt: skip
-    g = gaits[controller_of]
-    g = type(g)(gaits[genome_of].genome, g.experiment, g.fitness_name)
+    g = replace(gaits[controller_of], genome=gaits[genome_of].genome)
     scene = str(Path(folder) / f"bumps_{layout}.xml")
     r = marta.walk(g, trials=trials, seed=seed, seconds=20.0, scene=scene, say=None)
     up = sum(not t["fell"] for t in r.trials)
@@ -46,8 +46,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=4747)
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
-    if a.seed == DEFAULT_SEED or any(x >= BUMP_LAYOUT_SEED for x in LAYOUTS):
-        ap.error(f"seed {DEFAULT_SEED} and layouts {BUMP_LAYOUT_SEED}+ are the bar's")
+    if problem := off_bar_problem(a.seed, LAYOUTS):
+        ap.error(problem)
     folder = a.out.parent / "genome_vs_gains_scenes"
     folder.mkdir(parents=True, exist_ok=True)
     for lay in LAYOUTS:

@@ -22,14 +22,16 @@ from typing import Any
 import marta
 from marta import scenes
 from marta.atomic import atomic_write_json
-from marta.robustness import DEFAULT_SEED
+from marta.robustness import off_bar_problem
 
+#: The bump layout of the bumps condition (a training layout, never the bar's).
+BUMP_LAYOUT = 501
 SCENES = {
     "up": lambda: scenes.slope(3.0, "up"),
     "down": lambda: scenes.slope(3.0, "down"),
     "left": lambda: scenes.slope(3.0, "left"),
     "right": lambda: scenes.slope(3.0, "right"),
-    "bumps": lambda: scenes.bumps(5.0, 501),
+    "bumps": lambda: scenes.bumps(5.0, BUMP_LAYOUT),
     "elliptic": lambda: scenes.contact("elliptic", 10.0),
 }
 CONDITIONS = ("flat", *SCENES, "latency", "+x", "-x", "+y", "-y")
@@ -60,8 +62,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=4343)
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
-    if a.seed == DEFAULT_SEED:
-        ap.error(f"seed {DEFAULT_SEED} is the bar's; choose another")
+    if problem := off_bar_problem(a.seed, [BUMP_LAYOUT]):
+        ap.error(problem)
     base = marta.load_gait(a.gait)
     folder = Path(a.out).parent / "offbar_scenes"
     folder.mkdir(parents=True, exist_ok=True)

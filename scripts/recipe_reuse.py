@@ -19,6 +19,7 @@ Usage:
 
 from __future__ import annotations
 
+import argparse
 import shutil
 import sys
 from pathlib import Path
@@ -84,15 +85,15 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
 
 
 if __name__ == "__main__":
-    argv = sys.argv[1:]
-    most = None
-    if len(argv) == 4 and argv[2] == "--stages" and argv[3].isdigit():
-        most, argv = int(argv[3]), argv[:2]
-    if len(argv) != 2:
-        print(__doc__.split("Usage:")[1].strip(), file=sys.stderr)
-        raise SystemExit(2)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("old", type=Path, help="the earlier recipe directory")
+    ap.add_argument("new", type=Path, help="the recipe directory to make")
+    ap.add_argument("--stages", type=int, default=None, help="reuse at most this many stages")
+    a = ap.parse_args()
+    if a.stages is not None and a.stages < 0:
+        ap.error(f"--stages = {a.stages} must be >= 0")
     try:
-        raise SystemExit(main(Path(argv[0]), Path(argv[1]), most))
+        raise SystemExit(main(a.old, a.new, a.stages))
     except MartaInputError as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -21,7 +21,7 @@ from typing import Any
 import marta
 from marta import scenes
 from marta.atomic import atomic_write_json
-from marta.robustness import BUMP_LAYOUT_SEED, DEFAULT_SEED
+from marta.robustness import off_bar_problem
 
 SEED = 4242
 CONDITIONS = ("flat 35 s", "bumps 5 mm", "latency 20 ms", "slope up 3°", "slope down 3°")
@@ -67,9 +67,8 @@ def main() -> None:
     ap.add_argument("--bump-layout", type=int, default=501, help="bump layout seed (< 1000)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
-    if a.seed == DEFAULT_SEED or a.bump_layout >= BUMP_LAYOUT_SEED:
-        ap.error(f"seed {DEFAULT_SEED} and bump layouts {BUMP_LAYOUT_SEED}+ are the bar's; "
-                 "choose others")  # fmt: skip
+    if problem := off_bar_problem(a.seed, [a.bump_layout]):
+        ap.error(problem)
     base = marta.load_gait(a.gait)
     folder = Path(a.out).parent / "scenes"
     folder.mkdir(parents=True, exist_ok=True)

@@ -190,3 +190,11 @@ def test_bar_refuses_what_it_cannot_do(tmp_path, capsys, args, message):
     assert main(["robustness", *args, "--out", str(tmp_path / "b")]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "b").exists()
+
+
+def test_off_bar_problem_names_the_bars_seed_and_layouts():
+    from marta.robustness import BUMP_LAYOUT_SEED, DEFAULT_SEED, off_bar_problem
+
+    assert off_bar_problem(DEFAULT_SEED + 1, [501, BUMP_LAYOUT_SEED - 1]) is None
+    assert str(DEFAULT_SEED) in (off_bar_problem(DEFAULT_SEED) or "")
+    assert off_bar_problem(4242, [BUMP_LAYOUT_SEED]) is not None

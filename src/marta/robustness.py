@@ -528,6 +528,20 @@ def _check_seed_and_workers(g: Gait, seed: int, workers: int | None) -> int:
     return workers
 
 
+def off_bar_problem(seed: int, bump_layouts: Sequence[int] = ()) -> str | None:
+    """Why a seed and bump layouts are not off the bar, or None when they are.
+
+    For the scripts that choose a setting on trials the bar never walks (the choice is then
+    judged once on the bar): the bar's trial seed is `DEFAULT_SEED` and its bump layouts
+    are `BUMP_LAYOUT_SEED` and up.
+    """
+    if seed == DEFAULT_SEED or any(x >= BUMP_LAYOUT_SEED for x in bump_layouts):
+        return (
+            f"seed {DEFAULT_SEED} and bump layouts {BUMP_LAYOUT_SEED}+ are the bar's; choose others"
+        )
+    return None
+
+
 # ------------------------------------------------------------------ the suite
 def plan(
     factors: Sequence[str], ctx: Context, *, seconds: float, quick: bool
