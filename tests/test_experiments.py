@@ -156,3 +156,22 @@ def test_training_bump_layouts_are_varied_and_never_the_bars():
     assert sorted(layouts["ROBUST-O"]) == [501, 502, 503, 504, 505]
     assert o.controller == n.controller
     assert [c.latency_ms for c in o.conditions[len(n.conditions) :]] == [0.0, 0.0, 20.0]
+
+
+def test_robust_u_is_robust_b_on_the_flat_floor_and_three_bump_layouts():
+    w, b = EXPERIMENTS["ROBUST-U"], EXPERIMENTS["ROBUST-B"]
+    assert w.controller == b.controller and w.perturbation == b.perturbation
+    assert w.trials == len(w.conditions) == 4 and w.conditions[0].scene is None
+    bumps = [dict(c.scene) for c in w.conditions[1:]]
+    assert [(s["kind"], s["height_mm"], s["seed"]) for s in bumps] == [
+        ("bumps", 5.0, 501), ("bumps", 5.0, 503), ("bumps", 5.0, 504)
+    ]  # fmt: skip
+
+
+def test_registry_refuses_a_name_taken_twice():
+    from marta.experiments import by_name
+
+    a, b = EXPERIMENTS["ROBUST-B"], EXPERIMENTS["ROBUST-D"]
+    assert by_name((a, b)) == {"ROBUST-B": a, "ROBUST-D": b}
+    with pytest.raises(ValueError, match="registered twice: ROBUST-B"):
+        by_name((a, b, replace(b, name="ROBUST-B")))

@@ -526,6 +526,29 @@ def _robust_o() -> Experiment:
     )
 
 
+#: ROBUST-U's trials ("uneven"): the flat floor and three 5 mm bump layouts (501, 503,
+#: 504). The walk stage is where a random start's genome moves most, and a gait's bump
+#: survival belongs to its genome, not to its gains: swapping gains between the shipped gait
+#: and a recipe pick left each genome's bump survival as it was, and every stage after walk
+#: refines the walk pick only locally (RESULTS §17). Walk picks trained on the flat floor
+#: alone stayed up in 0 of 16 bump trials off the bar (RESULTS §18).
+WALK_BUMP_CONDITIONS: tuple[TrialCondition, ...] = (
+    TrialCondition.make(),
+    *(TrialCondition.make({"kind": "bumps", "height_mm": 5.0, "seed": s}) for s in (501, 503, 504)),
+)
+
+
+def _robust_u() -> Experiment:
+    return replace(
+        _robust_b(),
+        name="ROBUST-U",
+        description="ours: ROBUST-B walked on the flat floor and three 5 mm bump layouts "
+        "(4 trials): the recipe's walk stage, which chooses the genome's basin",
+        conditions=WALK_BUMP_CONDITIONS,
+        trials=len(WALK_BUMP_CONDITIONS),
+    )
+
+
 def _robust_d() -> Experiment:
     b = _robust_b()
     return replace(
@@ -549,94 +572,111 @@ def _final() -> Experiment:
     return base.with_gains({"waist_pitch": FINAL_PITCH_GAINS})
 
 
-EXPERIMENTS: dict[str, Experiment] = {
-    e.name: e
-    for e in (
-        _arm("EXP-01", "waist fixed (rigid trunk)", {}, thesis="§6.4 EXP-01"),
-        _arm(
-            "EXP-02",
-            "waist pitch P, roll and yaw fixed",
-            {"waist_pitch": "P"},
-            thesis="§6.4 EXP-02",
+_REGISTERED: tuple[Experiment, ...] = (
+    _arm("EXP-01", "waist fixed (rigid trunk)", {}, thesis="§6.4 EXP-01"),
+    _arm(
+        "EXP-02",
+        "waist pitch P, roll and yaw fixed",
+        {"waist_pitch": "P"},
+        thesis="§6.4 EXP-02",
+    ),
+    _arm(
+        "EXP-03",
+        "waist pitch + yaw PID, roll fixed",
+        {"waist_pitch": "PID", "waist_yaw": "PID"},
+        thesis="§6.4 EXP-03",
+    ),
+    _arm(
+        "EXP-04",
+        "waist pitch + roll PID, yaw fixed",
+        {"waist_pitch": "PID", "waist_roll": "PID"},
+        thesis="§6.4 EXP-04",
+    ),
+    _arm("EXP-05", "waist pitch + roll + yaw PID", _ALL_PID, thesis="§6.4 EXP-05"),
+    _arm(
+        "ANK-01",
+        "EXP-05 waist, ankles from eq. 105-106, 108-109",
+        _ALL_PID,
+        "ANK-01",
+        thesis="§6.4.5 ANK-01",
+    ),
+    _arm(
+        "ANK-02",
+        "EXP-05 waist, ankles levelled by the foot IMUs",
+        _ALL_PID,
+        "ANK-02",
+        thesis="§6.4.5 ANK-02",
+    ),
+    _arm(
+        "ANK-03",
+        "EXP-05 waist, foot IMUs + pelvis IMU beyond MaxIncl (eq. 107)",
+        _ALL_PID,
+        "ANK-03",
+        thesis="§6.4.5 ANK-03",
+    ),
+    _final(),
+    _arm(
+        "ROBUST",
+        "ours: EXP-05, 8-cycle damping ramp, FF5 under servo/friction/joint/IMU randomisation",
+        _ALL_PID,
+        fitness="FF5",
+        perturbation=ROBUST_PERTURBATION,
+        thesis="beyond the thesis",
+        # The one gait extension it needs: at T ~ 0.55 s the thesis's 4-cycle ramp ends
+        # after 2.2 s and 2/10 randomised trials fell right there; 8 cycles: 10/10.
+        ramp_cycles=8,
+    ),
+    _arm(
+        "ROBUST-S",
+        "ours: ROBUST with each genome's trials spread over the friction x servo-gain box "
+        "(Latin hypercube)",
+        _ALL_PID,
+        fitness="FF5",
+        perturbation=replace(ROBUST_PERTURBATION, stratified=True),
+        thesis="beyond the thesis",
+        ramp_cycles=8,
+    ),
+    _arm(
+        "ROBUST-W",
+        "ours: ROBUST-S over a wider box: friction x0.5-1.5, servo stiffness x0.7-1.35",
+        _ALL_PID,
+        fitness="FF5",
+        perturbation=replace(
+            ROBUST_PERTURBATION,
+            friction_range=(0.5, 1.5),
+            servo_gain_range=(0.7, 1.35),
+            stratified=True,
         ),
-        _arm(
-            "EXP-03",
-            "waist pitch + yaw PID, roll fixed",
-            {"waist_pitch": "PID", "waist_yaw": "PID"},
-            thesis="§6.4 EXP-03",
-        ),
-        _arm(
-            "EXP-04",
-            "waist pitch + roll PID, yaw fixed",
-            {"waist_pitch": "PID", "waist_roll": "PID"},
-            thesis="§6.4 EXP-04",
-        ),
-        _arm("EXP-05", "waist pitch + roll + yaw PID", _ALL_PID, thesis="§6.4 EXP-05"),
-        _arm(
-            "ANK-01",
-            "EXP-05 waist, ankles from eq. 105-106, 108-109",
-            _ALL_PID,
-            "ANK-01",
-            thesis="§6.4.5 ANK-01",
-        ),
-        _arm(
-            "ANK-02",
-            "EXP-05 waist, ankles levelled by the foot IMUs",
-            _ALL_PID,
-            "ANK-02",
-            thesis="§6.4.5 ANK-02",
-        ),
-        _arm(
-            "ANK-03",
-            "EXP-05 waist, foot IMUs + pelvis IMU beyond MaxIncl (eq. 107)",
-            _ALL_PID,
-            "ANK-03",
-            thesis="§6.4.5 ANK-03",
-        ),
-        _final(),
-        _arm(
-            "ROBUST",
-            "ours: EXP-05, 8-cycle damping ramp, FF5 under servo/friction/joint/IMU randomisation",
-            _ALL_PID,
-            fitness="FF5",
-            perturbation=ROBUST_PERTURBATION,
-            thesis="beyond the thesis",
-            # The one gait extension it needs: at T ~ 0.55 s the thesis's 4-cycle ramp ends
-            # after 2.2 s and 2/10 randomised trials fell right there; 8 cycles: 10/10.
-            ramp_cycles=8,
-        ),
-        _arm(
-            "ROBUST-S",
-            "ours: ROBUST with each genome's trials spread over the friction x servo-gain box "
-            "(Latin hypercube)",
-            _ALL_PID,
-            fitness="FF5",
-            perturbation=replace(ROBUST_PERTURBATION, stratified=True),
-            thesis="beyond the thesis",
-            ramp_cycles=8,
-        ),
-        _arm(
-            "ROBUST-W",
-            "ours: ROBUST-S over a wider box: friction x0.5-1.5, servo stiffness x0.7-1.35",
-            _ALL_PID,
-            fitness="FF5",
-            perturbation=replace(
-                ROBUST_PERTURBATION,
-                friction_range=(0.5, 1.5),
-                servo_gain_range=(0.7, 1.35),
-                stratified=True,
-            ),
-            thesis="beyond the thesis",
-            ramp_cycles=8,
-        ),
-        _robust_b(),
-        _robust_d(),
-        _robust_l(),
-        _robust_m(),
-        _robust_n(),
-        _robust_o(),
-    )
-}
+        thesis="beyond the thesis",
+        ramp_cycles=8,
+    ),
+    _robust_b(),
+    _robust_d(),
+    _robust_l(),
+    _robust_m(),
+    _robust_n(),
+    _robust_o(),
+    _robust_u(),
+)
+
+
+def by_name(experiments: Sequence[Experiment]) -> dict[str, Experiment]:
+    """The experiments keyed by name.
+
+    Raises:
+        ValueError: a name taken twice (a dict built directly would keep the last one and
+            silently drop the first).
+    """
+    out = {e.name: e for e in experiments}
+    if len(out) != len(experiments):
+        names = [e.name for e in experiments]
+        dups = sorted({n for n in names if names.count(n) > 1})
+        raise ValueError(f"experiment names registered twice: {', '.join(dups)}")
+    return out
+
+
+#: The experiments by name.
+EXPERIMENTS: dict[str, Experiment] = by_name(_REGISTERED)
 
 
 def get_experiment(name: str) -> Experiment:
