@@ -310,11 +310,14 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
             explore,
             Stage(
                 "walk",
-                "CMA-ES from the explore pick: longer trials under ROBUST's randomisation",
-                "ROBUST-B",
+                "CMA-ES from the explore pick: longer trials under ROBUST's randomisation, "
+                "on the flat floor and three bump layouts",
+                # ROBUST-U, not ROBUST-B: bump survival is chosen with the genome's basin,
+                # and this is the stage where the genome moves most (RESULTS §17-§18).
+                "ROBUST-U",
                 "cma",
                 generations=40,
-                trials=3,
+                trials=4,
                 seconds=20.0,
                 # Small: good gaits are narrow islands; at 0.1 every sample of a fragile
                 # explore pick fell and the mean drifted off it (RESULTS §12).
