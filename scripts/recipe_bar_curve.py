@@ -10,7 +10,8 @@ same trials). Nothing here feeds back into training: the bar stays held out.
 It writes ``--out/curve.json`` (every row), ``--out/curve.png`` (items passed against
 evaluations per seed, and the fraction of seeds whose pick passes the bar against
 evaluations) and prints a markdown table. Bar scenes and per-stage bar files go to
-``--work`` (git-ignored by default).
+``--work`` (git-ignored by default), each with the gait it walked (``gait.json``): a cached
+bar is reused only for that same gait.
 
     python scripts/recipe_bar_curve.py runs/recipe5/robust_s1 runs/recipe5/robust_s2 \
         runs/recipe5/robust_s3 --out results/recipe/robust-ff7
@@ -63,8 +64,10 @@ def curve(root: Path, work: Path, workers: int | None) -> list[dict]:
             bar, source = read_json_object(own), str(own)
         else:
             out = work / root.name / f"{k + 1:02d}-{o.name}"
-            cached = out / "bar.json"
-            if cached.is_file():
+            cached, walked = out / "bar.json", out / "gait.json"
+            # A cached bar counts only for the gait it walked: directories of different
+            # runs share a name (runs/recipe9/robust_s1, runs/recipe10/robust_s1).
+            if cached.is_file() and walked.is_file() and read_json_object(walked) == _json(gait):
                 bar = read_json_object(cached)
             else:
                 print(f"{root.name}: the bar on stage {k + 1} ({o.name})'s pick", file=sys.stderr)
@@ -76,6 +79,7 @@ def curve(root: Path, work: Path, workers: int | None) -> list[dict]:
                     workers=workers,
                     progress=False,
                 ).to_dict()
+                atomic_write_json(walked, gait)
             source = str(cached)
         rows.append(
             {
