@@ -24,7 +24,7 @@ from explore_summary import first_walker  # noqa: E402
 
 from marta.atomic import atomic_write_json  # noqa: E402
 from marta.reporting.recipe import attempt_dirs  # noqa: E402
-from marta.rundir import RunDir  # noqa: E402
+from marta.rundir import CONFIG, HISTORY, RunDir  # noqa: E402
 
 
 def summarise(root: Path, dx_min: float) -> dict:
@@ -38,7 +38,8 @@ def summarise(root: Path, dx_min: float) -> dict:
         dirs = attempt_dirs(first)
         ev = 0
         wall = 0.0
-        done = [d for d in dirs if (d / "config.json").is_file()]
+        # A stage interrupted before its first generation has a config but no history yet.
+        done = [d for d in dirs if (d / CONFIG).is_file() and (d / HISTORY).is_file()]
         for d in done:
             run = RunDir.read(d)
             n = int(run.n_evaluations or 0)
