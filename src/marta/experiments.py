@@ -530,8 +530,9 @@ def _robust_o() -> Experiment:
 #: 504). The walk stage is where a random start's genome moves most, and a gait's bump
 #: survival belongs to its genome, not to its gains: swapping gains between the shipped gait
 #: and a recipe pick left each genome's bump survival as it was, and every stage after walk
-#: refines the walk pick only locally (RESULTS §17). Walk picks trained on the flat floor
-#: alone stayed up in 0 of 16 bump trials off the bar (RESULTS §18).
+#: refines the walk pick only locally (RESULTS §17). Trained on the flat floor alone, seeds 1
+#: and 2's walk picks stood 0 % on the bar's bumps; under ROBUST-U, three seeds' stood 60-90 %
+#: (RESULTS §18).
 WALK_BUMP_CONDITIONS: tuple[TrialCondition, ...] = (
     TrialCondition.make(),
     *(TrialCondition.make({"kind": "bumps", "height_mm": 5.0, "seed": s}) for s in (501, 503, 504)),
