@@ -430,12 +430,12 @@ LATENCY_CONDITIONS: tuple[TrialCondition, ...] = (
 )
 
 
-def _robust_d_with(
-    name: str, description: str, conditions: tuple[TrialCondition, ...]
+def _with_conditions(
+    base: Experiment, name: str, description: str, conditions: tuple[TrialCondition, ...]
 ) -> Experiment:
-    """ROBUST-D with other trial conditions, one trial per condition."""
+    """`base` with other trial conditions, one trial per condition."""
     return replace(
-        _robust_d(),
+        base,
         name=name,
         description=description,
         conditions=conditions,
@@ -444,7 +444,8 @@ def _robust_d_with(
 
 
 def _robust_l() -> Experiment:
-    return _robust_d_with(
+    return _with_conditions(
+        _robust_d(),
         "ROBUST-L",
         "ours: ROBUST-D with 20 ms of actuator latency in every disturbed trial "
         "(and one flat trial without)",
@@ -466,7 +467,8 @@ MIXED_CONDITIONS: tuple[TrialCondition, ...] = (
 
 
 def _robust_m() -> Experiment:
-    return _robust_d_with(
+    return _with_conditions(
+        _robust_d(),
         "ROBUST-M",
         "ours: ROBUST-D's 11 trials plus 20 ms of latency on an uphill slope, a second bump "
         "layout and the sideways pushes (15 trials)",
@@ -516,13 +518,12 @@ VARIED_BUMP_CONDITIONS: tuple[TrialCondition, ...] = (
 
 
 def _robust_o() -> Experiment:
-    return replace(
+    return _with_conditions(
         _robust_n(),
-        name="ROBUST-O",
-        description="ours: ROBUST-N's 15 trials plus three more 5 mm bump layouts, one with "
+        "ROBUST-O",
+        "ours: ROBUST-N's 15 trials plus three more 5 mm bump layouts, one with "
         "20 ms of latency (18 trials)",
-        conditions=VARIED_BUMP_CONDITIONS,
-        trials=len(VARIED_BUMP_CONDITIONS),
+        VARIED_BUMP_CONDITIONS,
     )
 
 
@@ -540,13 +541,12 @@ WALK_BUMP_CONDITIONS: tuple[TrialCondition, ...] = (
 
 
 def _robust_u() -> Experiment:
-    return replace(
+    return _with_conditions(
         _robust_b(),
-        name="ROBUST-U",
-        description="ours: ROBUST-B walked on the flat floor and three 5 mm bump layouts "
+        "ROBUST-U",
+        "ours: ROBUST-B walked on the flat floor and three 5 mm bump layouts "
         "(4 trials): the recipe's walk stage, which chooses the genome's basin",
-        conditions=WALK_BUMP_CONDITIONS,
-        trials=len(WALK_BUMP_CONDITIONS),
+        WALK_BUMP_CONDITIONS,
     )
 
 
