@@ -56,11 +56,10 @@ def curve(root: Path, work: Path, workers: int | None) -> list[dict]:
     rows, evals, wall = [], 0, 0.0
     for k, o in enumerate(outcomes):
         evals += o.evaluations
-        wall += o.wall_seconds
+        wall += o.wall_seconds + (float(o.gate["wall_seconds"]) if o.gate else 0.0)
         gait = pick_gait(recipe, seed, outcomes[: k + 1], root)
         own = root / BAR_DIR / "bar.json"
-        last = k == len(recipe.stages) - 1
-        if last and own.is_file() and read_json_object(root / "best.json") == _json(gait):
+        if own.is_file() and read_json_object(root / "best.json") == _json(gait):
             bar, source = read_json_object(own), str(own)
         else:
             out = work / root.name / f"{k + 1:02d}-{o.name}"
@@ -93,6 +92,13 @@ def curve(root: Path, work: Path, workers: int | None) -> list[dict]:
                 "items": len(bar["items"]),
                 "passed": bool(bar["passed"]),
                 "fails": [_fail(it) for it in bar["items"] if not it["passed"]],
+                "gate": None
+                if o.gate is None
+                else {
+                    "items_passed": o.gate["items_passed"],
+                    "passed": o.gate["passed"],
+                    "fails": [_fail(it) for it in o.gate["items"] if not it["passed"]],
+                },  # fmt: skip
                 "bar": source,
             }
         )
@@ -148,12 +154,14 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.out / "curve.json", {"rows": rows, "bar_seed": BAR_SEED})
     plot(rows, args.out / "curve.png")
-    print("| seed | stage | evaluations | wall [min] | bar items | fails |")
-    print("|---|---|---|---|---|---|")
+    print("| seed | stage | evaluations | wall [min] | gate items | bar items | fails |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
         fails = "; ".join(r["fails"]) or "none"
+        gate = "-" if r["gate"] is None else f"{r['gate']['items_passed']}/{r['items']}"
         print(f"| {r['seed']} | {r['stage']} {r['name']} | {r['evaluations']} | "
-              f"{r['wall_s'] / 60:.1f} | {r['items_passed']}/{r['items']} | {fails} |")  # fmt: skip
+              f"{r['wall_s'] / 60:.1f} | {gate} | {r['items_passed']}/{r['items']} | "
+              f"{fails} |")  # fmt: skip
     print(json.dumps({"out": str(args.out)}))
     return 0
 

@@ -22,12 +22,15 @@ from __future__ import annotations
 import argparse
 import shutil
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from marta.atomic import atomic_write_json
 from marta.config import TrainConfig
 from marta.errors import MartaInputError
 from marta.recipes import (
+    GATE,
+    GATE_DIR,
     RECIPE,
     SCAN,
     Stage,
@@ -56,7 +59,9 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
     for i, st in enumerate(recipe.stages):
         if i >= len(old_stages) or (most is not None and i >= most):
             break
-        if Stage.from_dict(old_stages[i]) != st:
+        # The gate walks after the stage's training and leaves it as it was: a stage that
+        # only gained (or lost) its gate is reused, and resume walks the gate.
+        if replace(Stage.from_dict(old_stages[i]), gate=st.gate) != st:
             print(f"stage {i + 1} ({st.name}): definition changed; not reused")
             break
         outcome = None
@@ -72,7 +77,8 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
             if want.result_hash() != have.result_hash():
                 print(f"{src}: its config differs from the current stage's; not reused")
                 break
-            shutil.copytree(src, dst)
+            # Not the old directory's gate: it is walked again under the current recipe.
+            shutil.copytree(src, dst, ignore=shutil.ignore_patterns(GATE, GATE_DIR))
             print(f"reused {src} -> {dst}")
             outcome = _outcome(i, st, dst, carried)
             if st.accepts(outcome):

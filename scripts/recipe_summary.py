@@ -50,10 +50,12 @@ def summarise(root: Path, dx_min: float) -> dict:
                     walker = {"evaluations": offset_ev + ev + hit["evaluations"],
                               "wall_s": offset_wall + wall + hit["wall_s"],
                               "stage": spec["name"], "dx_m": hit["dx_m"]}  # fmt: skip
-            for extra in ("selection.json", "scan.json"):  # the re-test's, the scan's cost
+            # The re-test's, the scan's and the gate's cost (the gate's trials walk one
+            # genome, not counted as evaluations, like the bar's).
+            for extra in ("selection.json", "scan.json", "gate.json"):
                 if (d / extra).is_file():
                     doc_x = json.loads((d / extra).read_text())
-                    n += int(doc_x["evaluations"])
+                    n += int(doc_x.get("evaluations", 0))
                     w += float(doc_x["wall_seconds"])
             ev += n
             wall += w
@@ -65,9 +67,15 @@ def summarise(root: Path, dx_min: float) -> dict:
         if done and (done[-1] / "scan.json").is_file():
             scan = json.loads((done[-1] / "scan.json").read_text())
             scan = {"chosen": scan["chosen"], "candidates": scan["candidates"]}
+        gate = None
+        if done and (done[-1] / "gate.json").is_file():
+            g = json.loads((done[-1] / "gate.json").read_text())
+            gate = {"items_passed": g["items_passed"], "items": len(g["items"]),
+                    "passed": g["passed"]}  # fmt: skip
         stages.append({"name": spec["name"], "attempts": len(done), "evaluations": ev,
                        "wall_s": wall, "pick_retest": pick,
-                       **({"scan": scan} if scan else {})})  # fmt: skip
+                       **({"scan": scan} if scan else {}),
+                       **({"gate": gate} if gate else {})})  # fmt: skip
         offset_ev += ev
         offset_wall += wall
     bar_file = root / "bar" / "bar.json"

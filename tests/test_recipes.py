@@ -12,10 +12,15 @@ import pytest
 from conftest import run_cli
 from marta.errors import MartaInputError
 from marta.recipes import (
+    GATE,
+    GATE_LAYOUTS,
     RECIPE,
     RECIPES,
     Recipe,
     Stage,
+    StageOutcome,
+    chosen_stage,
+    gate_settings,
     get_recipe,
     pick_gait,
     resume_recipe,
@@ -318,3 +323,108 @@ def test_a_scan_must_name_learned_gains_and_follow_a_pick():
         stage_config(replace(tune, scan={"swing_lift": (0.1,)}), 1, None)
     st = replace(tune, scan={"swing_lift": (0.0, 0.1)}, scan_trials=4)
     assert Stage.from_dict(json.loads(json.dumps(st.to_dict()))) == st
+
+
+def _gate_doc(passed: int, flat_dx: float = 3.0) -> dict:
+    """A gate's content with `passed` of its five survival items passed, and the flat's."""
+    items = [{"item": f"i{k}", "survival": 1.0 if k < passed else 0.5, "passed": k < passed,
+              "per_variant": {}} for k in range(5)]  # fmt: skip
+    items.append({"item": "flat", "trials_up": 1, "trials": 1, "mean_dx_m": flat_dx,
+                  "passed": False})  # fmt: skip
+    return {"items": items, "passed": False, "items_passed": passed}
+
+
+def test_the_chosen_stage_is_the_first_gated_pass_else_the_gate_that_came_nearest():
+    def out(k: int, gate: dict | None) -> StageOutcome:
+        return StageOutcome(k, f"s{k}", Path(f"s{k}"), [0.5] * 9, "best.json", 1, 1.0, 0.0,
+                            gate=gate)  # fmt: skip
+
+    assert chosen_stage([out(0, None), out(1, None)]) == 1  # ungated: the last
+    near = [out(0, None), out(1, _gate_doc(4)), out(2, _gate_doc(3)), out(3, None)]
+    assert chosen_stage(near) == 1  # more items passed beats a later stage
+    tie = [out(0, _gate_doc(4, flat_dx=1.0)), out(1, _gate_doc(4, flat_dx=5.0))]
+    assert chosen_stage(tie) == 1  # then the margin (the flat floor's distance here)
+    same = [out(0, _gate_doc(4)), out(1, _gate_doc(4))]
+    assert chosen_stage(same) == 1  # then the later stage
+    passed = {**_gate_doc(6), "passed": True}
+    assert chosen_stage([out(0, _gate_doc(5)), out(1, passed), out(2, passed)]) == 1
+
+
+def test_gate_settings_are_off_the_bar_and_one_per_recipe_seed():
+    from marta.robustness import BUMP_LAYOUT_SEED, off_bar_problem
+
+    for seed in (0, 1, 2, 3, 299, 300, 2**63 - 1):
+        trial_seed, layout = gate_settings(seed)
+        assert off_bar_problem(trial_seed, [layout]) is None and layout in GATE_LAYOUTS
+        assert layout < BUMP_LAYOUT_SEED and layout not in range(500, 700)  # training, probes
+    assert gate_settings(1) == gate_settings(1) and gate_settings(1) != gate_settings(2)
+
+
+class _FakeBar:
+    """`check_bar` stand-in: passes for the gaits whose first gene is in `passing`."""
+
+    def __init__(self, passing: set[float]):
+        self.passing, self.calls = passing, []
+
+    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layout):
+        from marta.robustness import BarResult
+
+        self.calls.append((float(gait.genome[0]), seed, bump_layout))
+        ok = float(gait.genome[0]) in self.passing
+        items = [{"item": "slope", "survival": 1.0 if ok else 0.0, "passed": ok,
+                  "per_variant": {}}]  # fmt: skip
+        return BarResult(items, ok, {"seed": seed, "trials": trials}, Path(out_dir))
+
+
+@pytest.mark.slow
+def test_a_gated_recipe_ends_at_the_first_pick_that_passes_its_gate(tmp_path, monkeypatch):
+    from marta import robustness
+
+    gated = replace(TINY, stages=tuple(replace(s, gate=True) for s in TINY.stages))
+    fake = _FakeBar(set())
+    monkeypatch.setattr(robustness, "check_bar", fake)
+    res = train_recipe(gated, tmp_path / "all", seed=4, backend="serial", progress=False,
+                       say=_quiet)  # fmt: skip
+    # No pick passed: both stages ran, each gated once on the same off-bar trials.
+    assert [c[1:] for c in fake.calls] == [gate_settings(4)] * 2
+    assert [o.gate is not None for o in res.stages] == [True, True]
+    assert res.chosen == 1  # a tie (none passed, same margin): the later stage
+    # Now let the explore pick pass: the walk stage never runs, and its pick is the gait.
+    first = res.stages[0].pick[0]
+    fake = _FakeBar({first})
+    monkeypatch.setattr(robustness, "check_bar", fake)
+    lines: list[str] = []
+    root = tmp_path / "stop"
+    res = train_recipe(gated, root, seed=4, backend="serial", progress=False, say=lines.append)
+    assert len(fake.calls) == 1 and [o.name for o in res.stages] == ["explore"]
+    assert not (root / "stages/02-walk").exists()
+    assert any("1 later stages are skipped" in m for m in lines)
+    best = json.loads((root / "best.json").read_text())
+    assert list(best["genome"].values()) == res.stages[0].pick
+    assert best["provenance"]["chosen"] == "explore"
+    assert best["provenance"]["stages"][0]["gate_passed"] is True
+    gate = json.loads((root / "stages/01-explore" / GATE).read_text())
+    assert gate["passed"] and gate["bump_layout"] == gate_settings(4)[1]
+    # Read back and resumed, the directory says the same and walks no gate again.
+    recipe, seed, outs = stage_outcomes(root)
+    assert [o.name for o in outs] == ["explore"] and outs[0].gate == gate
+    again = resume_recipe(root, backend="serial", progress=False, say=_quiet)
+    assert len(fake.calls) == 1 and again.chosen == 0 and again.best == res.best
+    run_cli("report", str(root), "--no-video", check=True)
+    assert "gate (bar items)" in (root / "report.html").read_text()
+
+
+@pytest.mark.slow
+def test_a_real_gate_walks_the_bars_items_on_the_recipes_own_trials(tmp_path):
+    recipe = replace(
+        TINY, stages=(TINY.stages[0], replace(TINY.stages[1], gate=True)), gate_trials=1
+    )
+    res = train_recipe(recipe, tmp_path / "r", seed=5, backend="process", workers=2,
+                       progress=False, say=_quiet)  # fmt: skip
+    gate = res.stages[1].gate
+    assert gate is not None and res.stages[0].gate is None
+    trial_seed, layout = gate_settings(5)
+    assert gate["settings"]["seed"] == trial_seed and gate["settings"]["bump_layout"] == layout
+    assert gate["settings"]["trials"] == 1 and len(gate["items"]) == 6
+    assert (tmp_path / "r/stages/02-walk/gate/scenes" / f"bumps_5mm_s{layout}.xml").is_file()
+    assert res.chosen == 1 and res.best["provenance"]["chosen"] == "walk"

@@ -6,9 +6,13 @@ every later stage starts from the previous stage's *pick*. A stage is an ordinar
 run (`marta.runs.Run`, with its own config.json, checkpoint and history) in
 ``DIR/stages/NN-name/``, followed, if the stage asks for it, by a re-test of its fittest
 distinct genomes on fresh trials against the winner's curse (``selection.json``): the pick
-is the one that stays up in the most fresh trials, then the fittest. The recipe ends with
-`marta.robustness.check_bar` on its final pick (``DIR/bar/bar.json``) where the recipe says
-so, and writes ``DIR/best.json``, a self-describing gait file.
+is the one that stays up in the most fresh trials, then the fittest. A *gated* stage then
+walks its pick through the gate (``gate.json``): the bar's items on a trial seed and a bump
+layout of the recipe's own, never the bar's. The first pick that passes its gate ends the
+recipe; without one, the recipe's gait is the gated pick nearest to passing
+(`chosen_stage`). The recipe writes it as ``DIR/best.json``, a self-describing gait file,
+and ends with `marta.robustness.check_bar` on it (``DIR/bar/bar.json``) where the recipe
+says so.
 
     marta train --recipe robust --seed 1 --out runs/r1     # every stage, then the bar
     marta resume runs/r1                                   # continues at any point
@@ -59,6 +63,11 @@ STAGES = "stages"
 SELECTION = "selection.json"
 SCAN = "scan.json"
 BAR_DIR = "bar"
+#: A gated stage's check of its pick (``NN-name/gate.json``; its scenes in ``gate/``).
+GATE, GATE_DIR = "gate.json", "gate"
+#: The gate's bump layouts: one per recipe seed, below the bar's (1000+) and above every
+#: training layout (501-505) and the probes' (601, 602).
+GATE_LAYOUTS = range(700, 1000)
 #: Everything a recipe directory may hold (``--force`` replaces nothing else).
 RECIPE_FILES: tuple[str, ...] = (RECIPE, STATUS, STAGES, BEST, BAR_DIR, *REPORT_FILES)
 
@@ -102,6 +111,10 @@ class Stage:
             fitness) is the start (``scan.json``). Each name must be in `learn`. Empty: the
             experiment's (or the earlier stages') values are the start.
         scan_trials: Trials per scanned combination (0: the stage's `trials`).
+        gate: Walk the stage's pick through the gate, a check of the bar's shape on trials
+            of the recipe's own (`gate_settings`); the first gated pick that passes ends
+            the recipe, and without one the recipe's gait is the gated pick that passed
+            the most items (`chosen_stage`).
     """
 
     name: str
@@ -125,6 +138,7 @@ class Stage:
     learn: tuple[str, ...] = ()
     scan: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     scan_trials: int = 0
+    gate: bool = False
 
     def accepts(self, outcome: StageOutcome) -> bool:
         """Whether a finished attempt's pick is good enough to go on (no restart).
@@ -167,6 +181,7 @@ class Stage:
             "learn": list(self.learn),
             "scan": {k: list(v) for k, v in self.scan.items()},
             "scan_trials": self.scan_trials,
+            "gate": self.gate,
         }
 
     @classmethod
@@ -187,6 +202,7 @@ class Recipe:
         stages: The stages, in order; the first starts from a random population.
         bar: Check the final pick against `marta.robustness.check_bar`.
         bar_trials: Trials per bar item.
+        gate_trials: Trials per item of a gated stage's gate (`Stage.gate`).
     """
 
     name: str
@@ -194,6 +210,7 @@ class Recipe:
     stages: tuple[Stage, ...]
     bar: bool = True
     bar_trials: int = 10
+    gate_trials: int = 10
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (recipe.json)."""
@@ -203,6 +220,7 @@ class Recipe:
             "stages": [s.to_dict() for s in self.stages],
             "bar": self.bar,
             "bar_trials": self.bar_trials,
+            "gate_trials": self.gate_trials,
         }
 
     @classmethod
@@ -214,7 +232,10 @@ class Recipe:
         """
         try:
             stages = tuple(Stage.from_dict(s) for s in d["stages"])
-            return cls(d["name"], d["description"], stages, bool(d["bar"]), int(d["bar_trials"]))
+            return cls(
+                d["name"], d["description"], stages, bool(d["bar"]), int(d["bar_trials"]),
+                int(d.get("gate_trials", 10)),  # a recipe.json from before the gate
+            )  # fmt: skip
         except (KeyError, TypeError, ValueError) as e:
             raise MartaInputError(f"recipe: malformed ({e!r})") from None
 
@@ -283,6 +304,7 @@ _TUNE = Stage(
     # keep the robust stage's gait as it was.
     scan={"swing_lift": (0.0, 0.035, 0.07), "floor_pitch": (0.0, -0.3)},
     scan_trials=36,
+    gate=True,
 )
 
 #: The tune stage again from its pick, on twice the trials. The tune stage's 8 fittest
@@ -324,6 +346,9 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 sigma0=0.02,
                 select_top=10,
                 select_trials=10,
+                # Gated from here on: the walk pick alone passed 4 of 6 bar items for seed
+                # 1, as many as the whole recipe's (RESULTS §18).
+                gate=True,
             ),
             Stage(
                 "robust",
@@ -341,6 +366,7 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 sigma0=0.02,
                 select_top=8,
                 select_trials=18,
+                gate=True,
             ),
             _TUNE,
             _HARDEN,
@@ -355,7 +381,8 @@ RECIPES: dict[str, Recipe] = {
         "random population -> the thesis's GA, restarted until its pick walks -> CMA-ES "
         "walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
         "clearance and the floor feed-forward learned from a scanned start, on five bump "
-        "layouts (ROBUST-O) -> the same on twice the trials -> the bar",
+        "layouts (ROBUST-O) -> the same on twice the trials; every stage from the second gated, "
+        "ending at the first pick that passes the gate -> the bar",
     ),
     "robust-qd": _robust(
         "robust-qd",
@@ -564,6 +591,8 @@ class StageOutcome:
         retest: The pick's re-test figures (trials up, of, mean dx [m]), if any.
         attempts: Attempts it took (1 + restarts).
         learned: Gains learned up to this stage (`Experiment.learn` names) [rad/rad...].
+        gate: Its pick's gate (``gate.json``: bar.json's form plus its seed, bump layout
+            and wall time), if the stage is gated.
     """
 
     index: int
@@ -577,6 +606,7 @@ class StageOutcome:
     retest: dict[str, Any] | None = None
     attempts: int = 1
     learned: dict[str, float] = field(default_factory=dict)
+    gate: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form."""
@@ -592,6 +622,7 @@ class StageOutcome:
             "best_fitness": self.best_fitness,
             "retest": self.retest,
             "learned": self.learned,
+            "gate": self.gate,
         }
 
 
@@ -607,6 +638,7 @@ class RecipeResult:
         best: The content of best.json.
         bar: bar.json's content, if checked.
         wall_seconds: Wall time of this call [s].
+        chosen: Index in `stages` of the stage whose pick is best.json (`chosen_stage`).
     """
 
     path: Path
@@ -616,6 +648,7 @@ class RecipeResult:
     best: dict[str, Any]
     bar: dict[str, Any] | None
     wall_seconds: float
+    chosen: int = -1
 
     @property
     def evaluations(self) -> int:
@@ -633,6 +666,7 @@ class RecipeResult:
             "best": self.best,
             "bar": self.bar,
             "wall_seconds": self.wall_seconds,
+            "chosen": self.stages[self.chosen].name if self.stages else None,
         }
 
     def summary(self) -> str:
@@ -646,9 +680,19 @@ class RecipeResult:
                 else ""
             )
             tries = f" ({s.attempts} attempts)" if s.attempts > 1 else ""
+            if s.gate is not None:
+                extra += f", gate {s.gate['items_passed']}/{len(s.gate['items'])} items" + (
+                    " (PASSED)" if s.gate["passed"] else ""
+                )
             lines.append(
                 f"  {s.index + 1}. {s.name}{tries}: {s.evaluations} evaluations, "
                 f"{s.wall_seconds:.0f} s, best fitness {s.best_fitness:.1f}{extra}"
+            )
+        if self.stages:
+            skipped = len(self.recipe.stages) - len(self.stages)
+            lines.append(
+                f"  the gait: stage {self.stages[self.chosen].index + 1}'s pick"
+                + (f" ({skipped} later stages skipped: the gate passed)" if skipped else "")
             )
         if self.bar is not None:
             lines.append(
@@ -859,17 +903,104 @@ def _stage_done(stage: Stage, path: Path) -> bool:
     return stage.select_top == 0 or (path / SELECTION).is_file()
 
 
-def pick_gait(
-    recipe: Recipe, seed: int, outcomes: list[StageOutcome], root: Path
-) -> dict[str, Any]:
-    """A gait file (best.json's form) of the last of `outcomes`' picks, with provenance.
+def gate_settings(seed: int) -> tuple[int, int]:
+    """The gate's trial seed and bump layout for a recipe seed.
 
-    `run_recipe` writes it for every stage as ``best.json``; `stage_outcomes` with it gives
-    the gait a recipe had after any of its stages (`scripts/recipe_bar_curve.py`).
+    One of each per recipe, the same for every stage, so that the stages' picks are
+    compared on the same trials (common random numbers). Neither is the bar's: the trial
+    seed is drawn like a stage's (`stage_seed`), the layout from `GATE_LAYOUTS`.
+    """
+    return stage_seed(seed, 0, 3), GATE_LAYOUTS[seed % len(GATE_LAYOUTS)]
+
+
+def gate_score(gate: Mapping[str, Any]) -> tuple[int, float]:
+    """How near a gate came to passing: items passed, then the mean margin over the items.
+
+    An item's margin is its worst variant's survival, the flat floor's the lesser of its
+    fraction of trials up and its distance over the bar's, both at most 1.
+    """
+    from marta.robustness import BAR_FLAT_DX_M
+
+    margins = []
+    for item in gate["items"]:
+        if "survival" in item:
+            margins.append(float(item["survival"] or 0.0))
+        else:
+            up = item["trials_up"] / item["trials"]
+            margins.append(min(1.0, up, item["mean_dx_m"] / BAR_FLAT_DX_M))
+    return int(gate["items_passed"]), float(np.mean(margins)) if margins else 0.0
+
+
+def chosen_stage(outcomes: Sequence[StageOutcome]) -> int:
+    """The index of the stage whose pick is the recipe's gait.
+
+    The first gated stage whose pick passed its gate; else the gated pick with the best
+    `gate_score` (the later stage on a tie: it trained longer); with no gated stage, the
+    last. A later stage can lose what an earlier pick had (RESULTS §18: seed 1's bumps went
+    from 90 % after the walk stage to 40 % after the robust stage).
+    """
+    gated = [k for k, o in enumerate(outcomes) if o.gate is not None]
+    if not gated:
+        return len(outcomes) - 1
+    for k in gated:
+        if outcomes[k].gate["passed"]:  # type: ignore[index]
+            return k
+    return max(gated, key=lambda k: (*gate_score(outcomes[k].gate), k))  # type: ignore[arg-type]
+
+
+def _gate(
+    recipe: Recipe,
+    seed: int,
+    outcomes: list[StageOutcome],
+    root: Path,
+    execution: Any,
+    progress: bool,
+    say: Say,
+) -> dict[str, Any]:
+    """Walk the last outcome's pick through the gate, or read the gate it already had."""
+    from marta.gait import gait_from_dict
+    from marta.robustness import check_bar
+
+    o = outcomes[-1]
+    if (o.path / GATE).is_file():
+        return read_json_object(o.path / GATE)
+    gate_seed, layout = gate_settings(seed)
+    say(
+        f"stage {o.index + 1} ({o.name}): the gate, {recipe.gate_trials} trials per bar item "
+        f"(seed {gate_seed}, bump layout {layout}; not the bar's)"
+    )
+    gait = gait_from_dict(pick_gait(recipe, seed, outcomes, root), str(o.path))
+    res = check_bar(
+        gait,
+        out_dir=o.path / GATE_DIR,
+        trials=recipe.gate_trials,
+        seed=gate_seed,
+        workers=execution.workers,
+        progress=progress,
+        bump_layout=layout,
+    )
+    say(res.summary())
+    doc = {**res.to_dict(), "bump_layout": layout, "wall_seconds": res.wall_s}
+    atomic_write_json(o.path / GATE, doc)
+    return doc
+
+
+def pick_gait(
+    recipe: Recipe,
+    seed: int,
+    outcomes: list[StageOutcome],
+    root: Path,
+    chosen: int = -1,
+) -> dict[str, Any]:
+    """A gait file (best.json's form) of one of `outcomes`' picks (the last), with provenance.
+
+    `run_recipe` writes it for the chosen stage (`chosen_stage`) as ``best.json``;
+    `stage_outcomes` with it gives the gait a recipe had after any of its stages
+    (`scripts/recipe_bar_curve.py`).
     """
     from marta.control.tfs import GENE_NAMES
 
-    last = outcomes[-1]
+    last = outcomes[chosen]
     cfg = TrainConfig.from_dict(read_json_object(last.path / CONFIG))
     return {
         "format": GAIT_FORMAT,
@@ -889,9 +1020,18 @@ def pick_gait(
                     "dir": str(o.path.relative_to(root)),
                     "pick": o.source,
                     "evaluations": o.evaluations,
+                    **(
+                        {
+                            "gate_items_passed": o.gate["items_passed"],
+                            "gate_passed": o.gate["passed"],
+                        }
+                        if o.gate is not None
+                        else {}
+                    ),
                 }
                 for o in outcomes
             ],
+            "chosen": last.name,
         },
     }
 
@@ -928,6 +1068,13 @@ def stage_outcomes(
         if not attempts or not (st.accepts(attempts[-1]) or len(attempts) > st.max_restarts):
             break
         outcomes.append(_merge_attempts(attempts))
+        if st.gate:
+            gate_file = outcomes[-1].path / GATE
+            if not gate_file.is_file():
+                break  # run_recipe walks the gate before it goes on
+            outcomes[-1] = replace(outcomes[-1], gate=read_json_object(gate_file))
+            if outcomes[-1].gate["passed"]:  # type: ignore[index]
+                break  # the recipe ended here
     return recipe, seed, outcomes
 
 
@@ -1078,7 +1225,17 @@ def run_recipe(
                         f"{attempt + 1}/{st.max_restarts} from a fresh random population"
                     )
             outcomes.append(_merge_attempts(attempts))
-        best = pick_gait(recipe, seed, outcomes, root)
+            if st.gate:
+                gate = _gate(recipe, seed, outcomes, root, execution, progress, say)
+                outcomes[-1] = replace(outcomes[-1], gate=gate)
+                if gate["passed"]:
+                    rest = len(recipe.stages) - i - 1
+                    if rest:
+                        say(f"stage {i + 1} ({st.name}): its pick passed the gate; the "
+                            f"{rest} later stages are skipped")  # fmt: skip
+                    break
+        chosen = chosen_stage(outcomes)
+        best = pick_gait(recipe, seed, outcomes, root, chosen)
         atomic_write_json(root / BEST, best)
         current = len(recipe.stages)
         if recipe.bar:
@@ -1115,7 +1272,9 @@ def run_recipe(
         raise
     _write_status(root, "complete", current)
     lock.release()
-    return RecipeResult(root, recipe, seed, outcomes, best, bar_doc, time.perf_counter() - t0)
+    return RecipeResult(
+        root, recipe, seed, outcomes, best, bar_doc, time.perf_counter() - t0, chosen
+    )
 
 
 # ------------------------------------------------------------------ the API

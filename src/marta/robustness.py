@@ -106,11 +106,14 @@ class Context:
         period_s: The gait's period T [s] (``gait.genome[0]``).
         seconds: Trial length [s].
         quick: Whether this is the quick suite.
+        bump_layout: Seed of the bumps' layout (the suite's and the bar's:
+            `BUMP_LAYOUT_SEED`).
     """
 
     period_s: float
     seconds: float
     quick: bool
+    bump_layout: int = BUMP_LAYOUT_SEED
 
     @property
     def push_at_s(self) -> float:
@@ -169,10 +172,8 @@ def _slope(variant: str, magnitude: Magnitude, phase: float, ctx: Context) -> Tr
 def _bumps(variant: str, magnitude: Magnitude, phase: float, ctx: Context) -> Trial:
     from marta import scenes
 
-    mm = float(magnitude)
-    return Trial(
-        scene=(f"bumps_{mm:g}mm_s{BUMP_LAYOUT_SEED}", lambda: scenes.bumps(mm, BUMP_LAYOUT_SEED))
-    )
+    mm, layout = float(magnitude), ctx.bump_layout
+    return Trial(scene=(f"bumps_{mm:g}mm_s{layout}", lambda: scenes.bumps(mm, layout)))
 
 
 def _latency(variant: str, magnitude: Magnitude, phase: float, ctx: Context) -> Trial:
@@ -737,6 +738,7 @@ def check_bar(
     seed: int = DEFAULT_SEED,
     workers: int | None = None,
     progress: bool = True,
+    bump_layout: int = BUMP_LAYOUT_SEED,
 ) -> BarResult:
     """Walk a gait through the acceptance bar only: `ACCEPTANCE`'s cells and the flat floor.
 
@@ -755,6 +757,9 @@ def check_bar(
         seed: Seed of every item's trials; not one the gait was trained or tested with.
         workers: Worker processes (default: one per CPU); never changes the result.
         progress: Show progress on stderr.
+        bump_layout: Seed of the bumps item's layout: the bar's `BUMP_LAYOUT_SEED`, or (for
+            a check of the same shape off the bar, such as a recipe's gate) one below it,
+            with a `seed` other than `DEFAULT_SEED`.
 
     Raises:
         MartaInputError: bad input, found before any trial runs.
@@ -773,9 +778,19 @@ def check_bar(
             f"seconds = {seconds:g} must be in ({PUSH_AT_S + PUSH_DURATION_S:g}, 3600]: the "
             "bar's pushes end there"
         )
+    if (
+        isinstance(bump_layout, bool)
+        or not isinstance(bump_layout, int)
+        or not 0 <= bump_layout <= BUMP_LAYOUT_SEED
+    ):
+        # 1000 and up is the bar's documented range, kept free for it.
+        raise MartaInputError(
+            f"bump_layout = {bump_layout!r} must be an integer in [0, {BUMP_LAYOUT_SEED}] "
+            f"({BUMP_LAYOUT_SEED}: the bar's)"
+        )
     workers = _check_seed_and_workers(g, seed, workers)
     out = check_out_dir(out_dir)
-    ctx = Context(period_s=float(g.genome[0]), seconds=seconds, quick=False)
+    ctx = Context(float(g.genome[0]), seconds, quick=False, bump_layout=bump_layout)
     grid: dict[str, list[Cell]] = {}
     for a in ACCEPTANCE:
         f = FACTORS[a.factor]
@@ -820,6 +835,7 @@ def check_bar(
             "seconds": seconds,
             "flat_seconds": BAR_FLAT_SECONDS,
             "seed": seed,
+            "bump_layout": bump_layout,
             "survival_bar": SURVIVAL_BAR,
             "gait": {"label": g.label, "source": g.source, "genome": [float(x) for x in g.genome]},
         },

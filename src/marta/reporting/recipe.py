@@ -148,10 +148,11 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             run = RunDir.read(path)
             sel = read_json_object(path / "selection.json", required=False) or None
             scan = read_json_object(path / "scan.json", required=False) or None
+            gate = read_json_object(path / "gate.json", required=False) or None
             name = f"{idx + 1}. {spec['name']}" + (f" (restart {k})" if k else "")
             stages.append({"stage": spec, "name": name, "path": path, "run": run,
                            "history": run.history, "selection": sel,
-                           "scan": scan})  # fmt: skip
+                           "scan": scan, "gate": gate})  # fmt: skip
             if run.best:
                 build_report(path, video=False, quiet=True)
     if not stages:
@@ -194,6 +195,7 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
     rows = []
     for s in stages:
         st, run, sel, scan = s["stage"], s["run"], s["selection"], s["scan"]
+        gate = s["gate"]
         extra = [d for d in (sel, scan) if d]  # the re-test's and the scan's cost
         ev = int(run.n_evaluations or 0) + sum(int(d["evaluations"]) for d in extra)
         walls = run.history.get("wall_seconds")
@@ -212,12 +214,23 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
         rows.append([
             s["name"], what, st["experiment"], st["optimizer"],
             f"{st['trials']} × {st['seconds']:g} s", ev, f"{wall / 60:.1f} min",
-            run.best.get("fitness"), retest, run.state,
+            run.best.get("fitness"), retest,
+            f"{gate['items_passed']}/{len(gate['items'])}" + (" passed" if gate["passed"] else "")
+            + f" ({gate['wall_seconds'] / 60:.1f} min)" if gate else "-",
+            run.state,
         ])  # fmt: skip
     stage_table = _table(
         ["stage", "what", "experiment", "optimizer", "trials", "evaluations", "wall",
-         "best fitness", "pick re-tested", "state"], rows,
+         "best fitness", "pick re-tested", "gate (bar items)", "state"], rows,
     )  # fmt: skip
+    chosen = (best_doc or {}).get("provenance", {}).get("chosen")
+    if any(s["gate"] for s in stages):
+        stage_table += (
+            "<p>The gate walks a stage's pick through the bar's items on trials of the "
+            "recipe's own (another seed, another bump layout); the first pick that passes "
+            "ends the recipe, and without one the gait is the pick that passed the most "
+            f"items. The recipe's gait: <b>{_e(chosen or '-')}</b>'s pick.</p>"
+        )
     links = " · ".join(
         f'<a href="{_e((s["path"] / "report.html").relative_to(root).as_posix())}">'
         f"{_e(s['name'])}</a>"
