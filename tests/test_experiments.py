@@ -168,6 +168,18 @@ def test_robust_u_is_robust_b_on_the_flat_floor_and_three_bump_layouts():
     ]  # fmt: skip
 
 
+def test_robust_v_is_robust_o_with_downhill_twice_more():
+    v, o = EXPERIMENTS["ROBUST-V"], EXPERIMENTS["ROBUST-O"]
+    assert v.conditions[: len(o.conditions)] == o.conditions and v.controller == o.controller
+    extra = v.conditions[len(o.conditions) :]
+    assert [dict(c.scene or ()) for c in extra] == [
+        {"kind": "slope", "degrees": 3.0, "direction": "down"}
+    ] * 2
+    assert [c.latency_ms for c in extra] == [0.0, 20.0] and v.trials == 20
+    downhill = [c for c in v.conditions if dict(c.scene or ()).get("direction") == "down"]
+    assert len(downhill) == 3
+
+
 def test_registry_refuses_a_name_taken_twice():
     from marta.experiments import by_name
 

@@ -527,6 +527,27 @@ def _robust_o() -> Experiment:
     )
 
 
+#: ROBUST-V's trials: ROBUST-O's 18 and 3 deg downhill twice more, once with 20 ms of
+#: latency. Downhill was one trial in 18 under ROBUST-O, and it is the item the last pick of
+#: both seeds run through the whole recipe failed on the bar (seed 1: 30 %, seed 2: 80 %;
+#: every other item of seed 2's passed; RESULTS §18-§19).
+DOWNHILL_CONDITIONS: tuple[TrialCondition, ...] = (
+    *VARIED_BUMP_CONDITIONS,
+    DISTURBANCE_CONDITIONS[2],
+    replace(DISTURBANCE_CONDITIONS[2], latency_ms=20.0),
+)
+
+
+def _robust_v() -> Experiment:
+    return _with_conditions(
+        _robust_n(),
+        "ROBUST-V",
+        "ours: ROBUST-O's 18 trials plus 3 deg downhill twice more, once with 20 ms of "
+        "latency (20 trials)",
+        DOWNHILL_CONDITIONS,
+    )
+
+
 #: ROBUST-U's trials ("uneven"): the flat floor and three 5 mm bump layouts (501, 503,
 #: 504). The walk stage is where a random start's genome moves most, and a gait's bump
 #: survival belongs to its genome, not to its gains: swapping gains between the shipped gait
@@ -658,6 +679,7 @@ _REGISTERED: tuple[Experiment, ...] = (
     _robust_n(),
     _robust_o(),
     _robust_u(),
+    _robust_v(),
 )
 
 
