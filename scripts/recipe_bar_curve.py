@@ -33,9 +33,14 @@ from marta.robustness import check_bar
 from marta.rundir import read_json_object
 
 
-def _json(doc: dict) -> dict:
-    """`doc` as it reads back from a JSON file (tuples become lists)."""
-    return json.loads(json.dumps(doc))
+def _walks(doc: dict) -> dict:
+    """What of a gait file decides how it walks, as it reads back from JSON.
+
+    All but its provenance and re-test figures: a recipe's gate adds to its provenance.
+    """
+    return json.loads(
+        json.dumps({k: v for k, v in doc.items() if k not in ("provenance", "retest")})
+    )
 
 
 def _fail(item: dict) -> str:
@@ -59,14 +64,18 @@ def curve(root: Path, work: Path, workers: int | None) -> list[dict]:
         wall += o.wall_seconds + (float(o.gate["wall_seconds"]) if o.gate else 0.0)
         gait = pick_gait(recipe, seed, outcomes[: k + 1], root)
         own = root / BAR_DIR / "bar.json"
-        if own.is_file() and read_json_object(root / "best.json") == _json(gait):
+        if own.is_file() and _walks(read_json_object(root / "best.json")) == _walks(gait):
             bar, source = read_json_object(own), str(own)
         else:
             out = work / root.name / f"{k + 1:02d}-{o.name}"
             cached, walked = out / "bar.json", out / "gait.json"
             # A cached bar counts only for the gait it walked: directories of different
             # runs share a name (runs/recipe9/robust_s1, runs/recipe10/robust_s1).
-            if cached.is_file() and walked.is_file() and read_json_object(walked) == _json(gait):
+            if (
+                cached.is_file()
+                and walked.is_file()
+                and _walks(read_json_object(walked)) == _walks(gait)
+            ):
                 bar = read_json_object(cached)
             else:
                 print(f"{root.name}: the bar on stage {k + 1} ({o.name})'s pick", file=sys.stderr)

@@ -414,6 +414,14 @@ def test_a_gated_recipe_ends_at_the_first_pick_that_passes_its_gate(tmp_path, mo
     assert "gate (bar items)" in (root / "report.html").read_text()
 
 
+def test_a_gated_recipe_refuses_bad_gate_trials_before_anything_runs(tmp_path):
+    gated = replace(TINY, stages=(TINY.stages[0], replace(TINY.stages[1], gate=True)))
+    with pytest.raises(MartaInputError, match="gate_trials = 0; allowed: 1-1000"):
+        train_recipe(replace(gated, gate_trials=0), tmp_path / "r", seed=1, progress=False,
+                     say=_quiet)  # fmt: skip
+    assert not (tmp_path / "r").exists()
+
+
 @pytest.mark.slow
 def test_a_real_gate_walks_the_bars_items_on_the_recipes_own_trials(tmp_path):
     recipe = replace(

@@ -429,7 +429,7 @@ def get_recipe(name: str) -> Recipe:
 
 
 def stage_seed(seed: int, index: int, purpose: int = 0, attempt: int = 0) -> int:
-    """The seed of stage `index` (purpose 0: training, 1: selection) of a recipe seed.
+    """The seed of stage `index` (purpose 0: training, 1: selection, 2: scan, 3: gate).
 
     Drawn from `numpy.random.SeedSequence` over (seed, index, purpose[, attempt]) (a
     restart's attempt number, from 1): independent streams, in [0, 2**63).
@@ -1203,6 +1203,11 @@ def run_recipe(
         centre = [float(v) for v in (LOWER + UPPER) / 2.0]  # a stand-in pick, in bounds
         for i, st in enumerate(recipe.stages):  # every stage resolves before anything runs
             stage_config(st, stage_seed(seed, i), None if i == 0 else centre).make_optimizer()
+        gt = recipe.gate_trials
+        if any(st.gate for st in recipe.stages) and (
+            isinstance(gt, bool) or not isinstance(gt, int) or not 1 <= gt <= 1000
+        ):
+            raise MartaInputError(f"recipe {recipe.name}: gate_trials = {gt!r}; allowed: 1-1000")
         lock = claim_directory(root, force, check_replaceable_recipe, "marta recipe")
         atomic_write_json(root / RECIPE, recipe_doc(recipe, seed, root))
     outcomes: list[StageOutcome] = []
