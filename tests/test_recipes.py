@@ -354,9 +354,12 @@ def test_gate_settings_are_off_the_bar_and_one_per_recipe_seed():
     from marta.robustness import BUMP_LAYOUT_SEED, off_bar_problem
 
     for seed in (0, 1, 2, 3, 299, 300, 2**63 - 1):
-        trial_seed, layout = gate_settings(seed)
-        assert off_bar_problem(trial_seed, [layout]) is None and layout in GATE_LAYOUTS
-        assert layout < BUMP_LAYOUT_SEED and layout not in range(500, 700)  # training, probes
+        trial_seed, layouts = gate_settings(seed)
+        assert off_bar_problem(trial_seed, layouts) is None and len(set(layouts)) == 3
+        for layout in layouts:
+            assert layout in GATE_LAYOUTS and layout < BUMP_LAYOUT_SEED
+            assert layout not in range(500, 700)  # training's, the probes'
+    assert not set(gate_settings(1)[1]) & set(gate_settings(2)[1])
     assert gate_settings(1) == gate_settings(1) and gate_settings(1) != gate_settings(2)
 
 
@@ -366,10 +369,10 @@ class _FakeBar:
     def __init__(self, passing: set[float]):
         self.passing, self.calls = passing, []
 
-    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layout):
+    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts):
         from marta.robustness import BarResult
 
-        self.calls.append((float(gait.genome[0]), seed, bump_layout))
+        self.calls.append((float(gait.genome[0]), seed, bump_layouts))
         ok = float(gait.genome[0]) in self.passing
         items = [{"item": "slope", "survival": 1.0 if ok else 0.0, "passed": ok,
                   "per_variant": {}}]  # fmt: skip
@@ -404,7 +407,7 @@ def test_a_gated_recipe_ends_at_the_first_pick_that_passes_its_gate(tmp_path, mo
     assert best["provenance"]["chosen"] == "explore"
     assert best["provenance"]["stages"][0]["gate_passed"] is True
     gate = json.loads((root / "stages/01-explore" / GATE).read_text())
-    assert gate["passed"] and gate["bump_layout"] == gate_settings(4)[1]
+    assert gate["passed"] and gate["settings"]["seed"] == gate_settings(4)[0]
     # Read back and resumed, the directory says the same and walks no gate again.
     recipe, seed, outs = stage_outcomes(root)
     assert [o.name for o in outs] == ["explore"] and outs[0].gate == gate
@@ -431,8 +434,13 @@ def test_a_real_gate_walks_the_bars_items_on_the_recipes_own_trials(tmp_path):
                        progress=False, say=_quiet)  # fmt: skip
     gate = res.stages[1].gate
     assert gate is not None and res.stages[0].gate is None
-    trial_seed, layout = gate_settings(5)
-    assert gate["settings"]["seed"] == trial_seed and gate["settings"]["bump_layout"] == layout
+    trial_seed, layouts = gate_settings(5)
+    assert gate["settings"]["seed"] == trial_seed
+    assert gate["settings"]["bump_layouts"] == list(layouts)
     assert gate["settings"]["trials"] == 1 and len(gate["items"]) == 6
-    assert (tmp_path / "r/stages/02-walk/gate/scenes" / f"bumps_5mm_s{layout}.xml").is_file()
+    for layout in layouts:
+        assert (tmp_path / "r/stages/02-walk/gate/scenes" / f"bumps_5mm_s{layout}.xml").is_file()
+    # The bumps item pools its three layouts' trials (one each here).
+    bumps = gate["items"][1]
+    assert bumps["item"].startswith("bumps") and bumps["survival"] in (0.0, 1 / 3, 2 / 3, 1.0)
     assert res.chosen == 1 and res.best["provenance"]["chosen"] == "walk"

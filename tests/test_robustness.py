@@ -200,10 +200,12 @@ def test_off_bar_problem_names_the_bars_seed_and_layouts():
     assert off_bar_problem(4242, [BUMP_LAYOUT_SEED]) is not None
 
 
-@pytest.mark.parametrize("layout", [-1, robustness.BUMP_LAYOUT_SEED + 1, True, 1.5])
-def test_bar_refuses_a_bump_layout_out_of_range(tmp_path, layout):
-    with pytest.raises(MartaInputError, match=r"bump_layout = .* integer in \[0, 1000\]"):
-        robustness.check_bar(None, out_dir=tmp_path / "b", seed=4242, bump_layout=layout)
+@pytest.mark.parametrize(
+    "layouts", [(-1,), (robustness.BUMP_LAYOUT_SEED + 1,), (True,), (1.5,), (), (701, 701)]
+)
+def test_bar_refuses_bump_layouts_out_of_range(tmp_path, layouts):
+    with pytest.raises(MartaInputError, match=r"bump_layouts = .* integers in \[0, 1000\]"):
+        robustness.check_bar(None, out_dir=tmp_path / "b", seed=4242, bump_layouts=layouts)
     assert not (tmp_path / "b").exists()
 
 
@@ -213,3 +215,7 @@ def test_a_bump_layout_changes_only_the_bumps_scene():
     assert t.scene is not None and t.scene[0] == "bumps_5mm_s777"
     bar = FACTORS["bumps"].build("random bumps", 5.0, 0.0, Context(0.6, 20.0, quick=False))
     assert bar.scene is not None and bar.scene[0] == f"bumps_5mm_s{robustness.BUMP_LAYOUT_SEED}"
+    slope = FACTORS["slope"].build("down", 3.0, 0.0, ctx)
+    same = FACTORS["slope"].build("down", 3.0, 0.0, Context(0.6, 20.0, quick=False))
+    assert slope.scene is not None and same.scene is not None
+    assert slope.scene[0] == same.scene[0] == "slope_down_3deg"

@@ -65,9 +65,10 @@ SCAN = "scan.json"
 BAR_DIR = "bar"
 #: A gated stage's check of its pick (``NN-name/gate.json``; its scenes in ``gate/``).
 GATE, GATE_DIR = "gate.json", "gate"
-#: The gate's bump layouts: one per recipe seed, below the bar's (1000+) and above every
-#: training layout (501-505) and the probes' (601, 602).
-GATE_LAYOUTS = range(700, 1000)
+#: The gate's bump layouts: three per recipe seed, below the bar's (1000+) and above every
+#: training layout (501-505) and the probes' (601, 602). Three, pooled: one pick stood 30 %
+#: on one layout and 90 % on the bar's (RESULTS §19), so one layout says little of bumps.
+GATE_LAYOUTS, GATE_LAYOUTS_PER_SEED = range(700, 1000), 3
 #: Everything a recipe directory may hold (``--force`` replaces nothing else).
 RECIPE_FILES: tuple[str, ...] = (RECIPE, STATUS, STAGES, BEST, BAR_DIR, *REPORT_FILES)
 
@@ -908,14 +909,16 @@ def _stage_done(stage: Stage, path: Path) -> bool:
     return stage.select_top == 0 or (path / SELECTION).is_file()
 
 
-def gate_settings(seed: int) -> tuple[int, int]:
-    """The gate's trial seed and bump layout for a recipe seed.
+def gate_settings(seed: int) -> tuple[int, tuple[int, ...]]:
+    """The gate's trial seed and bump layouts for a recipe seed.
 
-    One of each per recipe, the same for every stage, so that the stages' picks are
-    compared on the same trials (common random numbers). Neither is the bar's: the trial
-    seed is drawn like a stage's (`stage_seed`), the layout from `GATE_LAYOUTS`.
+    One set per recipe, the same for every stage, so that the stages' picks are compared on
+    the same trials (common random numbers). None is the bar's: the trial seed is drawn like
+    a stage's (`stage_seed`), the layouts from `GATE_LAYOUTS`.
     """
-    return stage_seed(seed, 0, 3), GATE_LAYOUTS[seed % len(GATE_LAYOUTS)]
+    n, k = len(GATE_LAYOUTS), GATE_LAYOUTS_PER_SEED
+    layouts = tuple(GATE_LAYOUTS[(k * seed + i) % n] for i in range(k))
+    return stage_seed(seed, 0, 3), layouts
 
 
 def gate_score(gate: Mapping[str, Any]) -> tuple[int, float]:
@@ -969,10 +972,10 @@ def _gate(
     o = outcomes[-1]
     if (o.path / GATE).is_file():
         return read_json_object(o.path / GATE)
-    gate_seed, layout = gate_settings(seed)
+    gate_seed, layouts = gate_settings(seed)
     say(
         f"stage {o.index + 1} ({o.name}): the gate, {recipe.gate_trials} trials per bar item "
-        f"(seed {gate_seed}, bump layout {layout}; not the bar's)"
+        f"(seed {gate_seed}, bump layouts {', '.join(map(str, layouts))}; not the bar's)"
     )
     gait = gait_from_dict(pick_gait(recipe, seed, outcomes, root), str(o.path))
     res = check_bar(
@@ -982,10 +985,10 @@ def _gate(
         seed=gate_seed,
         workers=execution.workers,
         progress=progress,
-        bump_layout=layout,
+        bump_layouts=layouts,
     )
     say(res.summary())
-    doc = {**res.to_dict(), "bump_layout": layout, "wall_seconds": res.wall_s}
+    doc = {**res.to_dict(), "wall_seconds": res.wall_s}
     atomic_write_json(o.path / GATE, doc)
     return doc
 

@@ -738,7 +738,7 @@ def check_bar(
     seed: int = DEFAULT_SEED,
     workers: int | None = None,
     progress: bool = True,
-    bump_layout: int = BUMP_LAYOUT_SEED,
+    bump_layouts: Sequence[int] = (BUMP_LAYOUT_SEED,),
 ) -> BarResult:
     """Walk a gait through the acceptance bar only: `ACCEPTANCE`'s cells and the flat floor.
 
@@ -757,9 +757,9 @@ def check_bar(
         seed: Seed of every item's trials; not one the gait was trained or tested with.
         workers: Worker processes (default: one per CPU); never changes the result.
         progress: Show progress on stderr.
-        bump_layout: Seed of the bumps item's layout: the bar's `BUMP_LAYOUT_SEED`, or (for
-            a check of the same shape off the bar, such as a recipe's gate) one below it,
-            with a `seed` other than `DEFAULT_SEED`.
+        bump_layouts: Seeds of the bumps item's layouts, its survival pooled over them: the
+            bar's (`BUMP_LAYOUT_SEED`), or (for a check of the same shape off the bar, such
+            as a recipe's gate) layouts below it, with a `seed` other than `DEFAULT_SEED`.
 
     Raises:
         MartaInputError: bad input, found before any trial runs.
@@ -778,27 +778,33 @@ def check_bar(
             f"seconds = {seconds:g} must be in ({PUSH_AT_S + PUSH_DURATION_S:g}, 3600]: the "
             "bar's pushes end there"
         )
+    layouts = list(bump_layouts) if isinstance(bump_layouts, (list, tuple)) else [bump_layouts]
     if (
-        isinstance(bump_layout, bool)
-        or not isinstance(bump_layout, int)
-        or not 0 <= bump_layout <= BUMP_LAYOUT_SEED
+        not layouts
+        or len(set(layouts)) != len(layouts)
+        or any(
+            isinstance(x, bool) or not isinstance(x, int) or not 0 <= x <= BUMP_LAYOUT_SEED
+            for x in layouts
+        )
     ):
         # 1000 and up is the bar's documented range, kept free for it.
         raise MartaInputError(
-            f"bump_layout = {bump_layout!r} must be an integer in [0, {BUMP_LAYOUT_SEED}] "
-            f"({BUMP_LAYOUT_SEED}: the bar's)"
+            f"bump_layouts = {bump_layouts!r} must be distinct integers in "
+            f"[0, {BUMP_LAYOUT_SEED}] ({BUMP_LAYOUT_SEED}: the bar's), at least one"
         )
     workers = _check_seed_and_workers(g, seed, workers)
     out = check_out_dir(out_dir)
-    ctx = Context(float(g.genome[0]), seconds, quick=False, bump_layout=bump_layout)
     grid: dict[str, list[Cell]] = {}
     for a in ACCEPTANCE:
         f = FACTORS[a.factor]
-        for v in a.variants or f.variants:
-            t = f.build(v, a.magnitude, a.phase, ctx)
-            grid.setdefault(a.factor, []).append(
-                Cell(a.factor, v, a.phase, a.magnitude, t, t.seconds or seconds)
-            )
+        # One cell per layout, all of one variant: the item pools their trials.
+        for layout in layouts if a.factor == "bumps" else layouts[:1]:
+            ctx = Context(float(g.genome[0]), seconds, quick=False, bump_layout=layout)
+            for v in a.variants or f.variants:
+                t = f.build(v, a.magnitude, a.phase, ctx)
+                grid.setdefault(a.factor, []).append(
+                    Cell(a.factor, v, a.phase, a.magnitude, t, t.seconds or seconds)
+                )
     flat = Cell("long", "flat floor", 0.0, BAR_FLAT_SECONDS, Trial(), BAR_FLAT_SECONDS)
     out.mkdir(parents=True, exist_ok=True)
     for cs in grid.values():
@@ -835,7 +841,7 @@ def check_bar(
             "seconds": seconds,
             "flat_seconds": BAR_FLAT_SECONDS,
             "seed": seed,
-            "bump_layout": bump_layout,
+            "bump_layouts": layouts,
             "survival_bar": SURVIVAL_BAR,
             "gait": {"label": g.label, "source": g.source, "genome": [float(x) for x in g.genome]},
         },
