@@ -597,8 +597,8 @@ class StageOutcome:
         retest: The pick's re-test figures (trials up, of, mean dx [m]), if any.
         attempts: Attempts it took (1 + restarts).
         learned: Gains learned up to this stage (`Experiment.learn` names) [rad/rad...].
-        gate: Its pick's gate (``gate.json``: bar.json's form plus its seed, bump layout
-            and wall time), if the stage is gated.
+        gate: Its pick's gate (``gate.json``: bar.json's form, its seed and bump layouts in
+            ``settings``, plus its wall time), if the stage is gated.
     """
 
     index: int
