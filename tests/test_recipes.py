@@ -440,7 +440,9 @@ def test_a_real_gate_walks_the_bars_items_on_the_recipes_own_trials(tmp_path):
     assert gate["settings"]["trials"] == 1 and len(gate["items"]) == 6
     for layout in layouts:
         assert (tmp_path / "r/stages/02-walk/gate/scenes" / f"bumps_5mm_s{layout}.xml").is_file()
-    # The bumps item pools its three layouts' trials (one each here).
+    # The bumps item pools its three layouts' trials (one each here), each walked.
     bumps = gate["items"][1]
-    assert bumps["item"].startswith("bumps") and bumps["survival"] in (0.0, 1 / 3, 2 / 3, 1.0)
+    assert bumps["item"].startswith("bumps") and bumps["trials"] == 3
+    assert bumps["survival"] in (0.0, 1 / 3, 2 / 3, 1.0)
+    assert gate["items"][0]["trials"] == 4  # the slope item: four directions, one trial each
     assert res.chosen == 1 and res.best["provenance"]["chosen"] == "walk"

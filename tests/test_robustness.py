@@ -215,6 +215,9 @@ def test_a_bump_layout_changes_only_the_bumps_scene():
     assert t.scene is not None and t.scene[0] == "bumps_5mm_s777"
     bar = FACTORS["bumps"].build("random bumps", 5.0, 0.0, Context(0.6, 20.0, quick=False))
     assert bar.scene is not None and bar.scene[0] == f"bumps_5mm_s{robustness.BUMP_LAYOUT_SEED}"
+    # Two layouts are two cells: a runner must walk each (it runs a key once).
+    cells = [robustness.Cell("bumps", "random bumps", 0.0, 5.0, x, 20.0) for x in (t, bar)]
+    assert cells[0].key != cells[1].key
     slope = FACTORS["slope"].build("down", 3.0, 0.0, ctx)
     same = FACTORS["slope"].build("down", 3.0, 0.0, Context(0.6, 20.0, quick=False))
     assert slope.scene is not None and same.scene is not None

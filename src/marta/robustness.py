@@ -262,7 +262,7 @@ ACCEPTANCE: tuple[Acceptance, ...] = (
 
 
 # ------------------------------------------------------------------ cells
-CellKey = tuple[str, str, float, Magnitude]
+CellKey = tuple[str, str, float, Magnitude, str]
 
 
 @dataclass
@@ -289,8 +289,13 @@ class Cell:
 
     @property
     def key(self) -> CellKey:
-        """Identity of the cell (its seeds depend on nothing else)."""
-        return (self.factor, self.variant, self.phase, self.magnitude)
+        """Identity of the cell (its seeds depend on nothing else).
+
+        With the scene's name: a check over several bump layouts has one cell per layout
+        of one variant and magnitude, and each must walk its own floor.
+        """
+        scene = self.trial.scene[0] if self.trial.scene is not None else ""
+        return (self.factor, self.variant, self.phase, self.magnitude, scene)
 
     @property
     def survival(self) -> float:
@@ -1034,6 +1039,7 @@ def _acceptance(grid: Mapping[str, list[Cell]]) -> list[dict[str, Any]]:
                 "survival": worst,
                 "passed": worst >= SURVIVAL_BAR,
                 "per_variant": {v: up / n for v, (up, n) in per.items()},
+                "trials": sum(n for _, n in per.values()),
             }
         )
     return out
