@@ -783,7 +783,8 @@ def check_bar(
             f"seconds = {seconds:g} must be in ({PUSH_AT_S + PUSH_DURATION_S:g}, 3600]: the "
             "bar's pushes end there"
         )
-    layouts = list(bump_layouts) if isinstance(bump_layouts, (list, tuple)) else [bump_layouts]
+    raw: Any = bump_layouts  # checked below: a user may pass anything
+    layouts: list[int] = list(raw) if isinstance(raw, (list, tuple)) else [raw]
     if (
         not layouts
         or len(set(layouts)) != len(layouts)
