@@ -530,7 +530,9 @@ def _robust_o() -> Experiment:
 #: ROBUST-V's trials: ROBUST-O's 18 and 3 deg downhill twice more, once with 20 ms of
 #: latency. Downhill was one trial in 18 under ROBUST-O, and it is the item the last pick of
 #: both seeds run through the whole recipe failed on the bar (seed 1: 30 %, seed 2: 80 %;
-#: every other item of seed 2's passed; RESULTS §18-§19).
+#: every other item of seed 2's passed; RESULTS §18-§19). Measured in recipe robust's
+#: stages 3-5 and not kept there: seed 2's picks then stood 100 % on every slope but lost
+#: bumps, latency and speed, and no pick of seeds 1 or 2 passed more bar items (RESULTS §19).
 DOWNHILL_CONDITIONS: tuple[TrialCondition, ...] = (
     *VARIED_BUMP_CONDITIONS,
     DISTURBANCE_CONDITIONS[2],

@@ -270,22 +270,21 @@ _GA_EXPLORE = replace(
 
 
 #: Recipe robust's fourth stage: the balance gains, swing clearance and floor feed-forward
-#: learned with the genome, from a scanned start, under ROBUST-V's varied bump layouts and
-#: three downhill trials.
+#: learned with the genome, from a scanned start, under ROBUST-O's varied bump layouts.
 _TUNE = Stage(
     "tune",
     "CMA-ES over the genome, its balance and waist gains, the swing foot's "
-    "clearance and the floor feed-forward (a genome extension) under ROBUST-V",
+    "clearance and the floor feed-forward (a genome extension) under ROBUST-O",
     # Five bump layouts, not two: bumps were the item every recipe pick failed on the bar
     # (RESULTS §14, §15). They did not lift bumps either (50-60 %, RESULTS §16): this stage
-    # refines the robust stage's genome only locally. ROBUST-V, not ROBUST-O: downhill was
-    # what the last picks of seeds 1 and 2 failed (RESULTS §19).
-    "ROBUST-V",
+    # refines the robust stage's genome only locally. Not ROBUST-V (downhill three times):
+    # it fixed downhill for seed 2 and lost bumps, latency and speed (RESULTS §19).
+    "ROBUST-O",
     "cma",
     # 11 generations here and 4 in harden keep the five stages under an hour on 2 cores
     # (49-50 min, RESULTS §16; §15's 16 and 6 took 63).
     generations=11,
-    trials=20,
+    trials=18,
     seconds=20.0,
     # FF5, not FF7: under FF7 seed 1's picks slowed to 6.25 m in 35 s (under the bar's 7 m)
     # and passed 3 of 6 items, under FF5 5 of 6 (RESULTS §14-§16); the harden stage's
@@ -295,7 +294,7 @@ _TUNE = Stage(
     # around a ROBUST-D pick from 364 to 73 (0.005: 309; RESULTS §13).
     sigma0=0.008,
     select_top=8,
-    select_trials=40,
+    select_trials=36,
     # By fitness, not trials up: ranked by trials up, seed 3 picked a stander
     # (RESULTS §13).
     select_by="fitness",
@@ -306,7 +305,7 @@ _TUNE = Stage(
     # every combination first, each condition twice, and the fittest is the start; 0 and 0
     # keep the robust stage's gait as it was.
     scan={"swing_lift": (0.0, 0.035, 0.07), "floor_pitch": (0.0, -0.3)},
-    scan_trials=40,
+    scan_trials=36,
     gate=True,
 )
 
@@ -317,10 +316,10 @@ _TUNE = Stage(
 _HARDEN = replace(
     _TUNE,
     name="harden",
-    description="CMA-ES from the tune pick with every ROBUST-V condition walked twice per "
+    description="CMA-ES from the tune pick with every ROBUST-O condition walked twice per "
     "genome: against the winner's curse of one trial per condition",
     generations=4,
-    trials=40,
+    trials=36,
     sigma0=0.005,
     select_by="trials_up",
     scan={},  # it goes on from the tune pick's learned values
@@ -355,22 +354,21 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
             ),
             Stage(
                 "robust",
-                "CMA-ES from the walk pick under ROBUST-V's slopes (downhill three times), "
-                "five bump layouts, pushes and latency, with its swing clearance and floor "
-                "feed-forward",
+                "CMA-ES from the walk pick under ROBUST-O's slopes, five bump layouts, "
+                "pushes and latency, with its swing clearance and floor feed-forward",
                 # ROBUST-O, not ROBUST-D: the genome still moves here (sigma0 0.02), and
                 # tune and harden only refine it (RESULTS §16), so this is where it must
                 # see bumps and latency. From seed 1's walk pick, 12 generations under
                 # ROBUST-O passed 4 of 6 bar items, 20 under ROBUST-D 1 (RESULTS §16-§17).
-                # ROBUST-V (ROBUST-O with downhill twice more) from RESULTS §19 on.
-                "ROBUST-V",
+                # ROBUST-V (downhill twice more) was measured and not kept (RESULTS §19).
+                "ROBUST-O",
                 "cma",
                 generations=12,
-                trials=20,
+                trials=18,
                 seconds=20.0,
                 sigma0=0.02,
                 select_top=8,
-                select_trials=20,
+                select_trials=18,
                 gate=True,
             ),
             _TUNE,
@@ -386,7 +384,7 @@ RECIPES: dict[str, Recipe] = {
         "random population -> the thesis's GA, restarted until its pick walks -> CMA-ES "
         "walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
         "clearance and the floor feed-forward learned from a scanned start, on five bump "
-        "layouts and three downhill trials (ROBUST-V) -> the same on twice the trials; "
+        "layouts (ROBUST-O) -> the same on twice the trials; "
         "every stage from the second gated, ending at the first pick that passes the gate "
         "-> the bar",
     ),
