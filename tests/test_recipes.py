@@ -417,6 +417,60 @@ def test_a_gated_recipe_ends_at_the_first_pick_that_passes_its_gate(tmp_path, mo
     assert "gate (bar items)" in (root / "report.html").read_text()
 
 
+@pytest.mark.slow
+def test_a_gate_over_several_candidates_picks_the_first_that_passes(tmp_path, monkeypatch):
+    from marta import robustness
+
+    # The explore stage re-tests 3 candidates; its gate walks them in ranking order.
+    gated = replace(TINY, stages=(replace(TINY.stages[0], gate=True, gate_top=3),
+                                  replace(TINY.stages[1], gate=True)))  # fmt: skip
+    fake = _FakeBar(set())
+    monkeypatch.setattr(robustness, "check_bar", fake)
+    root = tmp_path / "none"
+    res = train_recipe(gated, root, seed=4, backend="serial", progress=False, say=_quiet)
+    ranking = json.loads((root / "stages/01-explore/selection.json").read_text())["ranking"]
+    genes = [list(r["genome"].values()) for r in ranking]
+    assert len(genes) == 3 and len({g[0] for g in genes}) == 3
+    # None passed: all three walked, then the walk stage's one (it has no re-test).
+    assert [c[0] for c in fake.calls] == [g[0] for g in genes] + [res.stages[1].pick[0]]
+    gate = res.stages[0].gate
+    assert gate["candidate"] == 0 and [c["rank"] for c in gate["candidates"]] == [0, 1, 2]
+    assert res.stages[0].pick == genes[0]  # a three-way tie: the re-test's first
+    # Let the second candidate pass: the third is not walked, the second is the pick, the
+    # recipe ends there, and the directory reads back (and resumes) to the same.
+    fake = _FakeBar({genes[1][0]})
+    monkeypatch.setattr(robustness, "check_bar", fake)
+    root = tmp_path / "second"
+    res = train_recipe(gated, root, seed=4, backend="serial", progress=False, say=_quiet)
+    assert [c[0] for c in fake.calls] == [genes[0][0], genes[1][0]]
+    assert [o.name for o in res.stages] == ["explore"] and res.stages[0].pick == genes[1]
+    assert res.stages[0].retest["trials_up"] == ranking[1]["trials_up"]
+    gate = json.loads((root / "stages/01-explore" / GATE).read_text())
+    assert gate["passed"] and gate["candidate"] == 1 and len(gate["candidates"]) == 2
+    best = json.loads((root / "best.json").read_text())
+    assert list(best["genome"].values()) == genes[1]
+    _, _, outs = stage_outcomes(root)
+    assert outs[0].pick == genes[1] and outs[0].gate == gate
+    # A gate cut short keeps each candidate's walk: resumed, it walks only the rest.
+    (root / "stages/01-explore" / GATE).unlink()
+    (root / "stages/01-explore/gate/c01.json").unlink()
+    (root / "best.json").unlink()
+    again = resume_recipe(root, backend="serial", progress=False, say=_quiet)
+    assert [c[0] for c in fake.calls] == [genes[0][0], genes[1][0], genes[1][0]]
+    assert again.best == res.best
+    html = (root / "report.html").read_text()
+    assert "candidate 2 of 2 walked" in html and f"{ranking[1]['trials_up']}/2 up" in html
+
+
+def test_a_gated_recipe_refuses_bad_gate_top_before_anything_runs(tmp_path):
+    for top in (0, 4, 1.5):
+        bad = replace(TINY, stages=(replace(TINY.stages[0], gate=True, gate_top=top),
+                                    TINY.stages[1]))  # fmt: skip
+        with pytest.raises(MartaInputError, match=r"stage explore: gate_top = .*allowed: 1-3"):
+            train_recipe(bad, tmp_path / "r", seed=1, progress=False, say=_quiet)
+        assert not (tmp_path / "r").exists()
+
+
 def test_a_gated_recipe_refuses_bad_gate_trials_before_anything_runs(tmp_path):
     gated = replace(TINY, stages=(TINY.stages[0], replace(TINY.stages[1], gate=True)))
     with pytest.raises(MartaInputError, match="gate_trials = 0; allowed: 1-1000"):
@@ -439,7 +493,7 @@ def test_a_real_gate_walks_the_bars_items_on_the_recipes_own_trials(tmp_path):
     assert gate["settings"]["bump_layouts"] == list(layouts)
     assert gate["settings"]["trials"] == 1 and len(gate["items"]) == 6
     for layout in layouts:
-        assert (tmp_path / "r/stages/02-walk/gate/scenes" / f"bumps_5mm_s{layout}.xml").is_file()
+        assert (tmp_path / "r/stages/02-walk/gate/c00/scenes" / f"bumps_5mm_s{layout}.xml").is_file()
     # The bumps item pools its three layouts' trials (one each here), each walked.
     bumps = gate["items"][1]
     assert bumps["item"].startswith("bumps") and bumps["trials"] == 3

@@ -116,6 +116,11 @@ class Stage:
             of the recipe's own (`gate_settings`); the first gated pick that passes ends
             the recipe, and without one the recipe's gait is the gated pick that passed
             the most items (`chosen_stage`).
+        gate_top: How many of the re-test's ranked candidates the gate walks, in ranking
+            order, stopping at the first that passes. The stage's pick (the next stage's
+            start) is that candidate, else the one with the best `gate_score`, the earlier
+            in the ranking on a tie. 1: the re-test's first only. Candidates of one stage
+            pass different items (RESULTS §20).
     """
 
     name: str
@@ -140,6 +145,7 @@ class Stage:
     scan: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     scan_trials: int = 0
     gate: bool = False
+    gate_top: int = 1
 
     def accepts(self, outcome: StageOutcome) -> bool:
         """Whether a finished attempt's pick is good enough to go on (no restart).
@@ -183,6 +189,7 @@ class Stage:
             "scan": {k: list(v) for k, v in self.scan.items()},
             "scan_trials": self.scan_trials,
             "gate": self.gate,
+            "gate_top": self.gate_top,
         }
 
     @classmethod
@@ -900,6 +907,33 @@ def _outcome(
     )  # fmt: skip
 
 
+def _as_candidate(
+    o: StageOutcome, entry: Mapping[str, Any], carried: Mapping[str, float] | None
+) -> StageOutcome:
+    """`o` with another of its re-test's candidates as its pick; its cost stays the stage's.
+
+    `entry` is a ``selection.json`` ranking entry.
+    """
+    from marta.control.tfs import GENE_NAMES
+
+    return replace(
+        o,
+        pick=[float(entry["genome"][n]) for n in GENE_NAMES],
+        retest={k: entry[k] for k in ("trials_up", "trials", "mean_dx_m", "mean_time_s")},
+        learned={**(carried or {}), **entry.get("learned", {})},
+    )
+
+
+def _gated(
+    o: StageOutcome, gate: dict[str, Any], carried: Mapping[str, float] | None
+) -> StageOutcome:
+    """`o` with its gate, and the gate's chosen candidate (``gate.json: candidate``) as pick."""
+    rank = int(gate.get("candidate", 0))  # a gate.json from before gate_top: the first
+    if rank:
+        o = _as_candidate(o, read_json_object(o.path / SELECTION)["ranking"][rank], carried)
+    return replace(o, gate=gate)
+
+
 def _stage_done(stage: Stage, path: Path) -> bool:
     status = read_json_object(path / STATUS, required=False) if (path / STATUS).is_file() else {}
     if status.get("state") != "complete":
@@ -962,33 +996,80 @@ def _gate(
     execution: Any,
     progress: bool,
     say: Say,
+    carried: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
-    """Walk the last outcome's pick through the gate, or read the gate it already had."""
+    """Walk the last outcome's candidates through the gate, or read the gate it already had.
+
+    The re-test's first `Stage.gate_top` candidates, in ranking order, until one passes;
+    each candidate's gate is kept (``gate/cNN.json``) as it finishes, so a resumed gate
+    walks only the rest. ``gate.json`` is the chosen candidate's (`Stage.gate_top`), its
+    wall time every walked candidate's, with ``candidate`` (its rank) and ``candidates``
+    (each walked one's figures).
+    """
     from marta.gait import gait_from_dict
     from marta.robustness import check_bar
 
     o = outcomes[-1]
     if (o.path / GATE).is_file():
         return read_json_object(o.path / GATE)
+    st = recipe.stages[o.index]
+    sel = o.path / SELECTION
+    ranking = read_json_object(sel)["ranking"] if o.source == SELECTION and sel.is_file() else []
+    n = max(1, min(st.gate_top, len(ranking)))
     gate_seed, layouts = gate_settings(seed)
+    which = f"its {n} best re-tested candidates in turn" if n > 1 else "its pick"
     say(
-        f"stage {o.index + 1} ({o.name}): the gate, {recipe.gate_trials} trials per bar item "
-        f"(seed {gate_seed}, bump layouts {', '.join(map(str, layouts))}; not the bar's)"
+        f"stage {o.index + 1} ({o.name}): the gate for {which}, {recipe.gate_trials} trials "
+        f"per bar item (seed {gate_seed}, bump layouts {', '.join(map(str, layouts))}; not "
+        "the bar's)"
     )
-    gait = gait_from_dict(pick_gait(recipe, seed, outcomes, root), str(o.path))
-    res = check_bar(
-        gait,
-        out_dir=o.path / GATE_DIR,
-        trials=recipe.gate_trials,
-        seed=gate_seed,
-        workers=execution.workers,
-        progress=progress,
-        bump_layouts=layouts,
-    )
-    say(res.summary())
-    doc = {**res.to_dict(), "wall_seconds": res.wall_s}
-    atomic_write_json(o.path / GATE, doc)
-    return doc
+    docs: list[dict[str, Any]] = []
+    for r in range(n):
+        cand_file = o.path / GATE_DIR / f"c{r:02d}.json"
+        if cand_file.is_file():
+            doc = read_json_object(cand_file)
+        else:
+            cand = _as_candidate(o, ranking[r], carried) if r else o
+            gait = gait_from_dict(
+                pick_gait(recipe, seed, [*outcomes[:-1], cand], root), str(o.path)
+            )
+            res = check_bar(
+                gait,
+                out_dir=o.path / GATE_DIR / f"c{r:02d}",
+                trials=recipe.gate_trials,
+                seed=gate_seed,
+                workers=execution.workers,
+                progress=progress,
+                bump_layouts=layouts,
+            )
+            say(f"candidate {r + 1}/{n}: {res.summary()}" if n > 1 else res.summary())
+            doc = {**res.to_dict(), "wall_seconds": res.wall_s}
+            atomic_write_json(cand_file, doc)
+        docs.append(doc)
+        if doc["passed"]:
+            break
+    # The first that passed (the walk stopped there), else the nearest, earlier on a tie.
+    best = max(range(len(docs)), key=lambda r: (*gate_score(docs[r]), -r))
+    gate = {
+        **docs[best],
+        "wall_seconds": sum(float(d["wall_seconds"]) for d in docs),
+        "candidate": best,
+        "candidates": [
+            {
+                "rank": r,
+                "genome_id": ranking[r]["genome_id"] if ranking else None,
+                "items_passed": d["items_passed"],
+                "passed": d["passed"],
+                "mean_margin": gate_score(d)[1],
+                "wall_seconds": d["wall_seconds"],
+            }
+            for r, d in enumerate(docs)
+        ],
+    }
+    if n > 1:
+        say(f"stage {o.index + 1} ({o.name}): the gate chose candidate {best + 1} of {n}")
+    atomic_write_json(o.path / GATE, gate)
+    return gate
 
 
 def pick_gait(
@@ -1078,7 +1159,7 @@ def stage_outcomes(
             gate_file = outcomes[-1].path / GATE
             if not gate_file.is_file():
                 break  # run_recipe walks the gate before it goes on
-            outcomes[-1] = replace(outcomes[-1], gate=read_json_object(gate_file))
+            outcomes[-1] = _gated(outcomes[-1], read_json_object(gate_file), carried)
             if outcomes[-1].gate["passed"]:  # type: ignore[index]
                 break  # the recipe ended here
     return recipe, seed, outcomes
@@ -1209,6 +1290,13 @@ def run_recipe(
             isinstance(gt, bool) or not isinstance(gt, int) or not 1 <= gt <= 1000
         ):
             raise MartaInputError(f"recipe {recipe.name}: gate_trials = {gt!r}; allowed: 1-1000")
+        for st in recipe.stages:
+            top, most = st.gate_top, max(1, st.select_top)
+            if isinstance(top, bool) or not isinstance(top, int) or not 1 <= top <= most:
+                raise MartaInputError(
+                    f"recipe {recipe.name}, stage {st.name}: gate_top = {top!r}; allowed: "
+                    f"1-{most} (its select_top)"
+                )
         lock = claim_directory(root, force, check_replaceable_recipe, "marta recipe")
         atomic_write_json(root / RECIPE, recipe_doc(recipe, seed, root))
     outcomes: list[StageOutcome] = []
@@ -1237,8 +1325,8 @@ def run_recipe(
                     )
             outcomes.append(_merge_attempts(attempts))
             if st.gate:
-                gate = _gate(recipe, seed, outcomes, root, execution, progress, say)
-                outcomes[-1] = replace(outcomes[-1], gate=gate)
+                gate = _gate(recipe, seed, outcomes, root, execution, progress, say, carried)
+                outcomes[-1] = _gated(outcomes[-1], gate, carried)
                 if gate["passed"]:
                     rest = len(recipe.stages) - i - 1
                     if rest:

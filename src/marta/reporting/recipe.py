@@ -207,7 +207,8 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             chosen = ", ".join(f"{k} {v:g}" for k, v in scan["chosen"].items())
             what += f" (scanned {len(scan['candidates'])} starts; started from {chosen})"
         total_ev += ev
-        top = sel["ranking"][0] if sel else None
+        # The gate may have chosen another of the re-test's candidates (Stage.gate_top).
+        top = sel["ranking"][int((gate or {}).get("candidate", 0))] if sel else None
         retest = (
             f"{top['trials_up']}/{top['trials']} up, dx {top['mean_dx_m']:.2f} m" if top else "-"
         )
@@ -216,6 +217,8 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             f"{st['trials']} × {st['seconds']:g} s", ev, f"{wall / 60:.1f} min",
             run.best.get("fitness"), retest,
             f"{gate['items_passed']}/{len(gate['items'])}" + (" passed" if gate["passed"] else "")
+            + (f", candidate {gate['candidate'] + 1} of {len(gate['candidates'])} walked"
+               if len(gate.get("candidates", ())) > 1 else "")
             + f" ({gate['wall_seconds'] / 60:.1f} min)" if gate else "-",
             run.state,
         ])  # fmt: skip
@@ -226,8 +229,9 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
     chosen = (best_doc or {}).get("provenance", {}).get("chosen")
     if any(s["gate"] for s in stages):
         stage_table += (
-            "<p>The gate walks a stage's pick through the bar's items on trials of the "
-            "recipe's own (another seed, another bump layout); the first pick that passes "
+            "<p>The gate walks a stage's pick (or its best re-tested candidates in turn, "
+            "keeping the one nearest to passing) through the bar's items on trials of the "
+            "recipe's own (another seed, other bump layouts); the first pick that passes "
             "ends the recipe, and without one the gait is the pick that passed the most "
             f"items. The recipe's gait: <b>{_e(chosen or '-')}</b>'s pick.</p>"
         )
