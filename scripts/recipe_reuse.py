@@ -31,6 +31,8 @@ from marta.errors import MartaInputError
 from marta.recipes import (
     GATE,
     GATE_DIR,
+    POLISH,
+    POLISH_DIR,
     RECIPE,
     SCAN,
     Stage,
@@ -59,9 +61,11 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
     for i, st in enumerate(recipe.stages):
         if i >= len(old_stages) or (most is not None and i >= most):
             break
-        # The gate walks after the stage's training and leaves it as it was: a stage that
-        # only gained (or lost) its gate is reused, and resume walks the gate.
-        if replace(Stage.from_dict(old_stages[i]), gate=st.gate) != st:
+        # The polish and the gate walk after the stage's training and leave it as it was:
+        # a stage that only gained (or lost) them is reused, and resume walks them.
+        after = {"gate": st.gate, "gate_top": st.gate_top, "polish": st.polish,
+                 "polish_trials": st.polish_trials}  # fmt: skip
+        if replace(Stage.from_dict(old_stages[i]), **after) != st:
             print(f"stage {i + 1} ({st.name}): definition changed; not reused")
             break
         outcome = None
@@ -77,8 +81,10 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
             if want.result_hash() != have.result_hash():
                 print(f"{src}: its config differs from the current stage's; not reused")
                 break
-            # Not the old directory's gate: it is walked again under the current recipe.
-            shutil.copytree(src, dst, ignore=shutil.ignore_patterns(GATE, GATE_DIR))
+            # Not the old directory's gate or polish: walked again under the current recipe.
+            shutil.copytree(
+                src, dst, ignore=shutil.ignore_patterns(GATE, GATE_DIR, POLISH, POLISH_DIR)
+            )
             print(f"reused {src} -> {dst}")
             outcome = _outcome(i, st, dst, carried)
             if st.accepts(outcome):
@@ -86,6 +92,11 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
         if outcome is None:
             break
         pick, carried = outcome.pick, outcome.learned
+        if st.polish or st.gate_top > 1:
+            # Its pick is the polish's or the gate's, known only once resume walks them.
+            print(f"stage {i + 1} ({st.name}) polishes or gates several candidates; the "
+                  "stages after it are not reused")  # fmt: skip
+            break
     print(f"now: marta resume {new}")
     return 0
 

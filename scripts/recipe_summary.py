@@ -50,9 +50,10 @@ def summarise(root: Path, dx_min: float) -> dict:
                     walker = {"evaluations": offset_ev + ev + hit["evaluations"],
                               "wall_s": offset_wall + wall + hit["wall_s"],
                               "stage": spec["name"], "dx_m": hit["dx_m"]}  # fmt: skip
-            # The re-test's, the scan's and the gate's cost (the gate's trials walk one
-            # genome, not counted as evaluations, like the bar's).
-            for extra in ("selection.json", "scan.json", "gate.json"):
+            # The re-test's, the scan's, the polish's and the gate's cost (the polish's
+            # and the gate's trials walk one genome, not counted as evaluations, like the
+            # bar's).
+            for extra in ("selection.json", "scan.json", "polish.json", "gate.json"):
                 if (d / extra).is_file():
                     doc_x = json.loads((d / extra).read_text())
                     n += int(doc_x.get("evaluations", 0))
@@ -61,7 +62,10 @@ def summarise(root: Path, dx_min: float) -> dict:
             wall += w
         pick = None
         if done and (done[-1] / "selection.json").is_file():
-            top = json.loads((done[-1] / "selection.json").read_text())["ranking"][0]
+            rank = 0  # the gate may have chosen another candidate (Stage.gate_top)
+            if (done[-1] / "gate.json").is_file():
+                rank = json.loads((done[-1] / "gate.json").read_text()).get("candidate", 0)
+            top = json.loads((done[-1] / "selection.json").read_text())["ranking"][rank]
             pick = {k: top[k] for k in ("trials_up", "trials", "mean_dx_m", "mean_time_s")}
         scan = None
         if done and (done[-1] / "scan.json").is_file():
@@ -72,9 +76,14 @@ def summarise(root: Path, dx_min: float) -> dict:
             g = json.loads((done[-1] / "gate.json").read_text())
             gate = {"items_passed": g["items_passed"], "items": len(g["items"]),
                     "passed": g["passed"]}  # fmt: skip
+        polish = None
+        if done and (done[-1] / "polish.json").is_file():
+            pd = json.loads((done[-1] / "polish.json").read_text())
+            polish = pd["combinations"][pd["chosen"]]["multipliers"]
         stages.append({"name": spec["name"], "attempts": len(done), "evaluations": ev,
                        "wall_s": wall, "pick_retest": pick,
                        **({"scan": scan} if scan else {}),
+                       **({"polish": polish} if polish else {}),
                        **({"gate": gate} if gate else {})})  # fmt: skip
         offset_ev += ev
         offset_wall += wall

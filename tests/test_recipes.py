@@ -14,6 +14,8 @@ from marta.errors import MartaInputError
 from marta.recipes import (
     GATE,
     GATE_LAYOUTS,
+    POLISH,
+    POLISH_LAYOUTS,
     RECIPE,
     RECIPES,
     Recipe,
@@ -23,6 +25,7 @@ from marta.recipes import (
     gate_settings,
     get_recipe,
     pick_gait,
+    polish_settings,
     resume_recipe,
     stage_config,
     stage_outcomes,
@@ -471,6 +474,93 @@ def test_a_gated_recipe_refuses_bad_gate_top_before_anything_runs(tmp_path):
         assert not (tmp_path / "r").exists()
 
 
+class _KdBar:
+    """`check_bar` stand-in that passes only for twice the first kd_roll it walks."""
+
+    def __init__(self):
+        self.calls: list[tuple[float, int]] = []
+
+    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts):
+        from marta.robustness import BarResult
+
+        kd = gait.experiment.controller.balance.kd_roll
+        self.calls.append((kd, seed))
+        ok = abs(kd - 2.0 * self.calls[0][0]) < 1e-12
+        items = [{"item": "bumps", "survival": 1.0 if ok else 0.5, "passed": ok,
+                  "per_variant": {}}]  # fmt: skip
+        return BarResult(items, ok, {"seed": seed, "trials": trials}, Path(out_dir))
+
+
+#: TINY with a walk stage that learns the balance gains, re-tests two and polishes kd_roll.
+POLISHED = replace(TINY, stages=(TINY.stages[0], replace(
+    TINY.stages[1], learn=("balance",), select_top=2, select_trials=1, gate=True,
+    polish={"kd_roll": (1.0, 2.0, 3.0)}, polish_trials=2)))  # fmt: skip
+
+
+@pytest.mark.slow
+def test_polish_walks_each_multiplier_and_hands_the_best_gains_to_the_gate(tmp_path, monkeypatch):
+    from marta import robustness
+
+    fake = _KdBar()
+    monkeypatch.setattr(robustness, "check_bar", fake)
+    root = tmp_path / "r"
+    res = train_recipe(POLISHED, root, seed=6, backend="serial", progress=False, say=_quiet)
+    base = fake.calls[0][0]
+    pseed, gseed = polish_settings(6, 1)[0], gate_settings(6)[0]
+    # Three combinations on the polish's trials (unchanged first), then the gate on its own.
+    assert fake.calls == [(base, pseed), (2 * base, pseed), (3 * base, pseed), (2 * base, gseed)]
+    polish = json.loads((root / "stages/02-walk" / POLISH).read_text())
+    assert polish["chosen"] == 1 and polish["trials"] == 2
+    assert [c["multipliers"]["kd_roll"] for c in polish["combinations"]] == [1.0, 2.0, 3.0]
+    assert res.stages[1].polish == {"kd_roll": 2.0} and res.stages[1].gate["passed"]
+    best = json.loads((root / "best.json").read_text())
+    assert best["learned"]["kd_roll"] == 2 * base
+    assert best["experiment"]["controller"]["balance"]["kd_roll"] == 2 * base
+    assert best["provenance"]["stages"][1]["polish"] == {"kd_roll": 2.0}
+    _, _, outs = stage_outcomes(root)
+    assert outs[1].learned == res.stages[1].learned and outs[1].polish == {"kd_roll": 2.0}
+    # Cut short after its second combination, the polish walks only the third on resume.
+    for f in (
+        "stages/02-walk/polish.json",
+        "stages/02-walk/polish/v02.json",
+        "stages/02-walk/gate.json",
+        "stages/02-walk/gate/c00.json",
+        "best.json",
+    ):
+        (root / f).unlink()  # fmt: skip
+    n = len(fake.calls)
+    again = resume_recipe(root, backend="serial", progress=False, say=_quiet)
+    assert fake.calls[n:] == [(3 * base, pseed), (2 * base, gseed)] and again.best == res.best
+    assert "polished: 3 gain combinations" in (root / "report.html").read_text()
+
+
+def test_polish_settings_are_off_training_the_gate_and_the_bar():
+    from marta.robustness import off_bar_problem
+
+    for seed in (0, 1, 2, 3, 2**63 - 1):
+        pseed, layouts = polish_settings(seed, 4)
+        assert off_bar_problem(pseed, layouts) is None and len(set(layouts)) == 3
+        assert set(layouts) <= set(POLISH_LAYOUTS) and not set(layouts) & set(GATE_LAYOUTS)
+        assert not set(layouts) & set(range(500, 700))  # training's, the probes'
+        assert pseed != gate_settings(seed)[0]
+
+
+def test_bad_polish_is_refused_before_anything_runs(tmp_path):
+    walk = POLISHED.stages[1]
+    for bad, msg in (
+        ({"polish": {"swing_lift": (2.0,)}}, "polish names 'swing_lift', which it does not learn"),
+        ({"polish": {"kd_roll": (0.0,)}}, r"polish 'kd_roll' = \[0.0\]; allowed: one or more"),
+        ({"polish": {"kd_roll": ()}}, "allowed: one or more multipliers"),
+        ({"polish_trials": 0}, "polish_trials = 0; allowed: 1-1000"),
+        ({"select_top": 0, "gate": False}, r"polish needs a re-test \(select_top >= 1\)"),
+    ):
+        recipe = replace(POLISHED, stages=(POLISHED.stages[0], replace(walk, **bad)))
+        with pytest.raises(MartaInputError, match=msg):
+            train_recipe(recipe, tmp_path / "r", seed=1, progress=False, say=_quiet)
+        assert not (tmp_path / "r").exists()
+    assert Stage.from_dict(json.loads(json.dumps(walk.to_dict()))) == walk
+
+
 def test_a_gated_recipe_refuses_bad_gate_trials_before_anything_runs(tmp_path):
     gated = replace(TINY, stages=(TINY.stages[0], replace(TINY.stages[1], gate=True)))
     with pytest.raises(MartaInputError, match="gate_trials = 0; allowed: 1-1000"):
@@ -493,7 +583,9 @@ def test_a_real_gate_walks_the_bars_items_on_the_recipes_own_trials(tmp_path):
     assert gate["settings"]["bump_layouts"] == list(layouts)
     assert gate["settings"]["trials"] == 1 and len(gate["items"]) == 6
     for layout in layouts:
-        assert (tmp_path / "r/stages/02-walk/gate/c00/scenes" / f"bumps_5mm_s{layout}.xml").is_file()
+        assert (
+            tmp_path / "r/stages/02-walk/gate/c00/scenes" / f"bumps_5mm_s{layout}.xml"
+        ).is_file()
     # The bumps item pools its three layouts' trials (one each here), each walked.
     bumps = gate["items"][1]
     assert bumps["item"].startswith("bumps") and bumps["trials"] == 3

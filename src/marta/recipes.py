@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import math
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -69,6 +70,10 @@ GATE, GATE_DIR = "gate.json", "gate"
 #: training layout (501-505) and the probes' (601, 602). Three, pooled: one pick stood 30 %
 #: on one layout and 90 % on the bar's (RESULTS §19), so one layout says little of bumps.
 GATE_LAYOUTS, GATE_LAYOUTS_PER_SEED = range(700, 1000), 3
+#: A polished stage's combinations (``NN-name/polish.json``; each one's walk in ``polish/``),
+#: on bump layouts of their own: below training's (501-505), the gate's and the bar's.
+POLISH, POLISH_DIR = "polish.json", "polish"
+POLISH_LAYOUTS = range(300, 500)
 #: Everything a recipe directory may hold (``--force`` replaces nothing else).
 RECIPE_FILES: tuple[str, ...] = (RECIPE, STATUS, STAGES, BEST, BAR_DIR, *REPORT_FILES)
 
@@ -121,6 +126,14 @@ class Stage:
             start) is that candidate, else the one with the best `gate_score`, the earlier
             in the ranking on a tie. 1: the re-test's first only. Candidates of one stage
             pass different items (RESULTS §20).
+        polish: Multipliers to try on some of the pick's learned gains after its re-test,
+            e.g. ``{"kd_roll": (1.0, 1.5, 2.0)}``: every combination is walked through the
+            bar's items on trials of the stage's own (`polish_settings`: neither the
+            gate's nor the bar's), and the one with the best `gate_score` (the unchanged
+            gains on a tie) is the pick's (``polish.json``). Each name must be in `learn`.
+            Why: training's few trials per condition cannot see a gain that lifts bump
+            survival by 15 points on fresh layouts (RESULTS §20).
+        polish_trials: Trials per bar item of each polished combination.
     """
 
     name: str
@@ -146,6 +159,8 @@ class Stage:
     scan_trials: int = 0
     gate: bool = False
     gate_top: int = 1
+    polish: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    polish_trials: int = 10
 
     def accepts(self, outcome: StageOutcome) -> bool:
         """Whether a finished attempt's pick is good enough to go on (no restart).
@@ -190,14 +205,18 @@ class Stage:
             "scan_trials": self.scan_trials,
             "gate": self.gate,
             "gate_top": self.gate_top,
+            "polish": {k: list(v) for k, v in self.polish.items()},
+            "polish_trials": self.polish_trials,
         }
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Stage:
         """Inverse of `to_dict` (a recipe.json from before `learn` or `scan` reads as none)."""
         scan = {str(k): tuple(float(x) for x in v) for k, v in (d.get("scan") or {}).items()}
+        polish = {str(k): tuple(float(x) for x in v) for k, v in (d.get("polish") or {}).items()}
         return cls(**{**d, "options": dict(d.get("options") or {}),
-                      "learn": tuple(d.get("learn") or ()), "scan": scan})  # fmt: skip
+                      "learn": tuple(d.get("learn") or ()), "scan": scan,
+                      "polish": polish})  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -330,6 +349,12 @@ _HARDEN = replace(
     sigma0=0.005,
     select_by="trials_up",
     scan={},  # it goes on from the tune pick's learned values
+    # The ankle roll damping, doubled by hand on seeds 1 and 2's harden picks, lifted their
+    # bump survival on 20 fresh layouts from 66-69 % to 79-89 % at the same speed; training's
+    # five bump trials per genome, two of them with latency (which the extra damping costs),
+    # cannot see it (RESULTS §20). So the pick's kd_roll is scaled and walked on the bar's
+    # items before the gate.
+    polish={"kd_roll": (1.0, 1.5, 2.0, 2.5)},
 )
 
 
@@ -486,6 +511,22 @@ def stage_config(
         raise MartaInputError(f"stage {stage.name}: scan needs a previous stage's pick")
     if stage.scan_trials < 0:
         raise MartaInputError(f"stage {stage.name}: scan_trials = {stage.scan_trials} must be >= 0")
+    for name, values in stage.polish.items():
+        if name not in learn:
+            raise MartaInputError(
+                f"stage {stage.name}: polish names {name!r}, which it does not learn; "
+                f"allowed: {', '.join(learn) or 'none (the stage learns no gain)'}"
+            )
+        if not values or any(not (math.isfinite(v) and 0.0 < v <= 10.0) for v in values):
+            raise MartaInputError(
+                f"stage {stage.name}: polish {name!r} = {list(values)}; allowed: one or more "
+                "multipliers in (0, 10]"
+            )
+    pt = stage.polish_trials
+    if stage.polish and (isinstance(pt, bool) or not isinstance(pt, int) or not 1 <= pt <= 1000):
+        raise MartaInputError(f"stage {stage.name}: polish_trials = {pt!r}; allowed: 1-1000")
+    if stage.polish and stage.select_top == 0:
+        raise MartaInputError(f"stage {stage.name}: polish needs a re-test (select_top >= 1)")
     options = dict(stage.options)
     exp, _ = resolve_experiment(stage.experiment)
     exp = replace(exp.with_learned(learned or {}), learn=learn)
@@ -604,6 +645,7 @@ class StageOutcome:
         learned: Gains learned up to this stage (`Experiment.learn` names) [rad/rad...].
         gate: Its pick's gate (``gate.json``: bar.json's form, its seed and bump layouts in
             ``settings``, plus its wall time), if the stage is gated.
+        polish: The multipliers its polish chose for the pick's gains, if it polished.
     """
 
     index: int
@@ -618,6 +660,7 @@ class StageOutcome:
     attempts: int = 1
     learned: dict[str, float] = field(default_factory=dict)
     gate: dict[str, Any] | None = None
+    polish: dict[str, float] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form."""
@@ -634,6 +677,7 @@ class StageOutcome:
             "retest": self.retest,
             "learned": self.learned,
             "gate": self.gate,
+            "polish": self.polish,
         }
 
 
@@ -953,6 +997,103 @@ def gate_settings(seed: int) -> tuple[int, tuple[int, ...]]:
     return stage_seed(seed, 0, 3), layouts
 
 
+def polish_settings(seed: int, index: int) -> tuple[int, tuple[int, ...]]:
+    """The trial seed and bump layouts a stage's polish walks on (`Stage.polish`).
+
+    Neither the gate's nor the bar's, so that the gate still judges the polished pick on
+    trials it was not chosen on: the seed is drawn like a stage's (`stage_seed(seed, index,
+    4)`), three layouts from `POLISH_LAYOUTS`.
+    """
+    n, k = len(POLISH_LAYOUTS), GATE_LAYOUTS_PER_SEED
+    layouts = tuple(POLISH_LAYOUTS[(k * seed + index + i) % n] for i in range(k))
+    return stage_seed(seed, index, 4), layouts
+
+
+def _polish(
+    recipe: Recipe,
+    seed: int,
+    outcomes: list[StageOutcome],
+    root: Path,
+    execution: Any,
+    progress: bool,
+    say: Say,
+) -> dict[str, Any]:
+    """Walk the last outcome's pick with each combination of `Stage.polish`'s multipliers.
+
+    Returns ``polish.json``'s content (read back if it exists): the trial seed, layouts
+    and trials, each combination's multipliers, gain values, bar items passed and mean
+    margin (`gate_score`) and wall time, and `chosen`, the best (the first, the unchanged
+    gains, on a tie). Each combination's result is kept as it finishes
+    (``polish/vNN.json``), so a resumed polish walks only the rest.
+    """
+    from marta.gait import gait_from_dict
+    from marta.robustness import check_bar
+
+    o = outcomes[-1]
+    if (o.path / POLISH).is_file():
+        return read_json_object(o.path / POLISH)
+    st = recipe.stages[o.index]
+    names = list(st.polish)
+    # The unchanged gains first, so that a tie keeps them.
+    combos = [(1.0,) * len(names)] + [
+        c for c in itertools.product(*(st.polish[n] for n in names)) if set(c) != {1.0}
+    ]
+    pseed, layouts = polish_settings(seed, o.index)
+    say(
+        f"stage {o.index + 1} ({o.name}): polishing {', '.join(names)} of its pick, "
+        f"{len(combos)} combinations through the bar's items, {st.polish_trials} trials each "
+        f"(seed {pseed}, bump layouts {', '.join(map(str, layouts))})"
+    )
+    rows = []
+    for v, combo in enumerate(combos):
+        values = {n: o.learned[n] * m for n, m in zip(names, combo, strict=True)}
+        f = o.path / POLISH_DIR / f"v{v:02d}.json"
+        if f.is_file():
+            doc = read_json_object(f)
+        else:
+            cand = replace(o, learned={**o.learned, **values})
+            gait = gait_from_dict(
+                pick_gait(recipe, seed, [*outcomes[:-1], cand], root), str(o.path)
+            )
+            res = check_bar(
+                gait,
+                out_dir=o.path / POLISH_DIR / f"v{v:02d}",
+                trials=st.polish_trials,
+                seed=pseed,
+                workers=execution.workers,
+                progress=progress,
+                bump_layouts=layouts,
+            )
+            say(f"{', '.join(f'{n} x{m:g}' for n, m in zip(names, combo, strict=True))}: "
+                f"{res.summary()}")  # fmt: skip
+            doc = {**res.to_dict(), "wall_seconds": res.wall_s}
+            atomic_write_json(f, doc)
+        items, margin = gate_score(doc)
+        rows.append({"multipliers": dict(zip(names, combo, strict=True)), "values": values,
+                     "items_passed": items, "passed": doc["passed"], "mean_margin": margin,
+                     "wall_seconds": float(doc["wall_seconds"])})  # fmt: skip
+    chosen = max(
+        range(len(rows)), key=lambda v: (rows[v]["items_passed"], rows[v]["mean_margin"], -v)
+    )
+    polish = {
+        "seed": pseed,
+        "bump_layouts": list(layouts),
+        "trials": st.polish_trials,
+        "combinations": rows,
+        "chosen": chosen,
+        "wall_seconds": sum(r["wall_seconds"] for r in rows),
+    }
+    say(f"stage {o.index + 1} ({o.name}): polish chose {rows[chosen]['multipliers']}")
+    atomic_write_json(o.path / POLISH, polish)
+    return polish
+
+
+def _polished(o: StageOutcome, polish: Mapping[str, Any]) -> StageOutcome:
+    """`o` with the gains its polish chose (its cost, like the gate's, is in its file)."""
+    row = polish["combinations"][int(polish["chosen"])]
+    return replace(o, learned={**o.learned, **row["values"]}, polish=dict(row["multipliers"]))
+
+
 def gate_score(gate: Mapping[str, Any]) -> tuple[int, float]:
     """How near a gate came to passing: items passed, then the mean margin over the items.
 
@@ -1115,6 +1256,7 @@ def pick_gait(
                         if o.gate is not None
                         else {}
                     ),
+                    **({"polish": o.polish} if o.polish else {}),
                 }
                 for o in outcomes
             ],
@@ -1155,6 +1297,10 @@ def stage_outcomes(
         if not attempts or not (st.accepts(attempts[-1]) or len(attempts) > st.max_restarts):
             break
         outcomes.append(_merge_attempts(attempts))
+        if st.polish:
+            if not (outcomes[-1].path / POLISH).is_file():
+                break  # run_recipe polishes before it goes on
+            outcomes[-1] = _polished(outcomes[-1], read_json_object(outcomes[-1].path / POLISH))
         if st.gate:
             gate_file = outcomes[-1].path / GATE
             if not gate_file.is_file():
@@ -1324,6 +1470,9 @@ def run_recipe(
                         f"{attempt + 1}/{st.max_restarts} from a fresh random population"
                     )
             outcomes.append(_merge_attempts(attempts))
+            if st.polish:
+                polish = _polish(recipe, seed, outcomes, root, execution, progress, say)
+                outcomes[-1] = _polished(outcomes[-1], polish)
             if st.gate:
                 gate = _gate(recipe, seed, outcomes, root, execution, progress, say, carried)
                 outcomes[-1] = _gated(outcomes[-1], gate, carried)

@@ -149,10 +149,11 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             sel = read_json_object(path / "selection.json", required=False) or None
             scan = read_json_object(path / "scan.json", required=False) or None
             gate = read_json_object(path / "gate.json", required=False) or None
+            polish = read_json_object(path / "polish.json", required=False) or None
             name = f"{idx + 1}. {spec['name']}" + (f" (restart {k})" if k else "")
             stages.append({"stage": spec, "name": name, "path": path, "run": run,
                            "history": run.history, "selection": sel,
-                           "scan": scan, "gate": gate})  # fmt: skip
+                           "scan": scan, "gate": gate, "polish": polish})  # fmt: skip
             if run.best:
                 build_report(path, video=False, quiet=True)
     if not stages:
@@ -206,6 +207,13 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
         if scan:
             chosen = ", ".join(f"{k} {v:g}" for k, v in scan["chosen"].items())
             what += f" (scanned {len(scan['candidates'])} starts; started from {chosen})"
+        if s["polish"]:
+            pol = s["polish"]
+            row = pol["combinations"][pol["chosen"]]
+            mult = ", ".join(f"{k} ×{v:g}" for k, v in row["multipliers"].items())
+            n, mins = len(pol["combinations"]), pol["wall_seconds"] / 60
+            what += f" (polished: {n} gain combinations on the bar's items, {mins:.1f} min; "
+            what += f"kept {mult})"
         total_ev += ev
         # The gate may have chosen another of the re-test's candidates (Stage.gate_top).
         top = sel["ranking"][int((gate or {}).get("candidate", 0))] if sel else None
