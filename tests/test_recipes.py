@@ -22,9 +22,11 @@ from marta.recipes import (
     Stage,
     StageOutcome,
     chosen_stage,
+    gate_score,
     gate_settings,
     get_recipe,
     pick_gait,
+    polish_score,
     polish_settings,
     resume_recipe,
     stage_config,
@@ -532,6 +534,21 @@ def test_polish_walks_each_multiplier_and_hands_the_best_gains_to_the_gate(tmp_p
     again = resume_recipe(root, backend="serial", progress=False, say=_quiet)
     assert fake.calls[n:] == [(3 * base, pseed), (2 * base, gseed)] and again.best == res.best
     assert "polished: 3 gain combinations" in (root / "report.html").read_text()
+
+
+def test_polish_ranks_the_weakest_item_first_not_items_passed():
+    def doc(bumps: float, dx: float) -> dict:
+        items = [{"item": "bumps", "survival": bumps, "passed": bumps >= 0.9},
+                 {"item": "flat", "trials_up": 10, "trials": 10, "mean_dx_m": dx,
+                  "passed": dx >= 7.0}]  # fmt: skip
+        return {"items": items, "items_passed": sum(i["passed"] for i in items)}
+
+    # Seed 2's harden pick (RESULTS §20): unchanged, bumps 60 % and the flat floor's 7.00 m;
+    # kd_roll x2.5, bumps 80 % and 6.98 m. One item passed fewer, but the weakest is nearer.
+    unchanged, damped = polish_score(doc(0.6, 7.0)), polish_score(doc(0.8, 6.98))
+    assert gate_score(doc(0.6, 7.0)) > gate_score(doc(0.8, 6.98)) and damped > unchanged
+    assert unchanged[0] == pytest.approx(0.6 / 0.9) and damped[0] == pytest.approx(0.8 / 0.9)
+    assert polish_score(doc(1.0, 9.0))[0] == 1.0  # at most 1 per item
 
 
 def test_polish_settings_are_off_training_the_gate_and_the_bar():

@@ -129,8 +129,9 @@ class Stage:
         polish: Multipliers to try on some of the pick's learned gains after its re-test,
             e.g. ``{"kd_roll": (1.0, 1.5, 2.0)}``: every combination is walked through the
             bar's items on trials of the stage's own (`polish_settings`: neither the
-            gate's nor the bar's), and the one with the best `gate_score` (the unchanged
-            gains on a tie) is the pick's (``polish.json``). Each name must be in `learn`.
+            gate's nor the bar's), and the one with the best `polish_score` (its weakest
+            item first; the unchanged gains on a tie) is the pick's (``polish.json``).
+            Each name must be in `learn`.
             Why: training's few trials per condition cannot see a gain that lifts bump
             survival by 15 points on fresh layouts (RESULTS §20).
         polish_trials: Trials per bar item of each polished combination.
@@ -1021,9 +1022,9 @@ def _polish(
     """Walk the last outcome's pick with each combination of `Stage.polish`'s multipliers.
 
     Returns ``polish.json``'s content (read back if it exists): the trial seed, layouts
-    and trials, each combination's multipliers, gain values, bar items passed and mean
-    margin (`gate_score`) and wall time, and `chosen`, the best (the first, the unchanged
-    gains, on a tie). Each combination's result is kept as it finishes
+    and trials, each combination's multipliers, gain values, bar items passed, weakest and
+    mean margins (`polish_score`) and wall time, and `chosen`, the best by `polish_score`
+    (the first, the unchanged gains, on a tie). Each combination's result is kept as it finishes
     (``polish/vNN.json``), so a resumed polish walks only the rest.
     """
     from marta.gait import gait_from_dict
@@ -1068,13 +1069,13 @@ def _polish(
                 f"{res.summary()}")  # fmt: skip
             doc = {**res.to_dict(), "wall_seconds": res.wall_s}
             atomic_write_json(f, doc)
-        items, margin = gate_score(doc)
+        weakest, items, margin = polish_score(doc)
         rows.append({"multipliers": dict(zip(names, combo, strict=True)), "values": values,
-                     "items_passed": items, "passed": doc["passed"], "mean_margin": margin,
+                     "items_passed": items, "passed": doc["passed"], "weakest": weakest,
+                     "mean_margin": margin,
                      "wall_seconds": float(doc["wall_seconds"])})  # fmt: skip
-    chosen = max(
-        range(len(rows)), key=lambda v: (rows[v]["items_passed"], rows[v]["mean_margin"], -v)
-    )
+    key = ("weakest", "items_passed", "mean_margin")
+    chosen = max(range(len(rows)), key=lambda v: (*(rows[v][k] for k in key), -v))
     polish = {
         "seed": pseed,
         "bump_layouts": list(layouts),
@@ -1092,6 +1093,27 @@ def _polished(o: StageOutcome, polish: Mapping[str, Any]) -> StageOutcome:
     """`o` with the gains its polish chose (its cost, like the gate's, is in its file)."""
     row = polish["combinations"][int(polish["chosen"])]
     return replace(o, learned={**o.learned, **row["values"]}, polish=dict(row["multipliers"]))
+
+
+def polish_score(doc: Mapping[str, Any]) -> tuple[float, int, float]:
+    """How a polish ranks its combinations: the weakest item first, then `gate_score`.
+
+    An item's normalised margin is its survival over `SURVIVAL_BAR` (the flat floor's: the
+    lesser of its fraction up and its distance over the bar's), at most 1; the weakest is
+    the least of them. Items passed first would let a knife-edge item decide: seed 2's
+    harden pick walked the flat floor's 7.00 m unchanged and 6.96-6.98 m with kd_roll
+    doubled, whose bumps rose from 60 % to 73-80 % (RESULTS §20).
+    """
+    from marta.robustness import BAR_FLAT_DX_M, SURVIVAL_BAR
+
+    weakest = 1.0
+    for item in doc["items"]:
+        if "survival" in item:
+            m = float(item["survival"] or 0.0) / SURVIVAL_BAR
+        else:
+            m = min(item["trials_up"] / item["trials"], item["mean_dx_m"] / BAR_FLAT_DX_M)
+        weakest = min(weakest, m)
+    return (weakest, *gate_score(doc))
 
 
 def gate_score(gate: Mapping[str, Any]) -> tuple[int, float]:

@@ -1,0 +1,139 @@
+"""What scaling one of a gait's balance gains does to 5 mm bumps, the flat floor and the gate.
+
+Each variant changes the gait's balance gains (``kd_roll=x2``: twice its value;
+``kd_roll=0.12``: that value; several, comma-separated). Every variant walks ``--trials``
+20 s trials on each 5 mm bump layout of ``--layouts`` (none the bar's) and on the flat floor
+(35 s), trial seed ``--seed``; with ``--gate SEED`` it also walks the gate of recipe seed
+SEED (`marta.recipes.gate_settings`: the bar's items on the recipe's own trials).
+
+    python scripts/gain_probe.py runs/recipe10/robust_s2b/best.json base kd_roll=x2 \
+        --layouts 620-639 --seed 5151 --out runs/probe/kd_roll_s2.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+
+import marta
+from marta import scenes
+from marta.atomic import atomic_write_json
+from marta.gait import Gait
+from marta.robustness import off_bar_problem
+
+
+def variant(g: Gait, tag: str) -> Gait:
+    """`g` with the balance gains `tag` names changed ("base": none)."""
+    if tag == "base":
+        return g
+    c = g.experiment.controller
+    b, kw = c.balance, {}
+    for part in tag.split(","):
+        name, _, value = part.partition("=")
+        if not hasattr(b, name) or not value:
+            raise SystemExit(f"variant {tag!r}: expected GAIN=xM or GAIN=VALUE (balance gains)")
+        kw[name] = getattr(b, name) * float(value[1:]) if value.startswith("x") else float(value)
+    bal = replace(b, **kw)
+    return replace(g, experiment=replace(g.experiment, controller=replace(c, balance=bal)))
+
+
+def _layouts(specs: list[str]) -> list[int]:
+    out: list[int] = []
+    for s in specs:
+        lo, _, hi = s.partition("-")
+        out.extend(range(int(lo), int(hi or lo) + 1))
+    return out
+
+
+def _cell(task: tuple[str, str, int, int, int, str]) -> dict:
+    path, tag, layout, trials, seed, folder = task
+    g = variant(marta.load_gait(path), tag)
+    scene = str(Path(folder) / f"b{layout}.xml") if layout else None
+    r = marta.walk(g, trials=trials, seed=seed, seconds=20.0 if layout else 35.0, scene=scene,
+                   say=None)  # fmt: skip
+    return {"variant": tag, "floor": layout or "flat", "trials_up": sum(not t["fell"] for t in
+            r.trials), "trials": trials, "mean_dx_m": float(r.mean["dx_m"])}  # fmt: skip
+
+
+def main() -> None:
+    """Walk every (variant, floor) cell, then the gates; print a table and write JSON."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("gait")
+    ap.add_argument("variants", nargs="+", help="base, GAIN=xM, GAIN=VALUE[,...]")
+    ap.add_argument("--layouts", nargs="+", default=["620-639"], help="seeds or ranges a-b")
+    ap.add_argument("--trials", type=int, default=4, help="per layout (and on the flat floor)")
+    ap.add_argument("--seed", type=int, default=5151)
+    ap.add_argument("--gate", type=int, default=None, help="also walk this recipe seed's gate")
+    ap.add_argument("--training", type=int, nargs="*", default=[],
+                    help="also score each variant on its experiment's training trials "
+                    "(36, FF5) for each of these trial seeds")  # fmt: skip
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", type=Path, required=True)
+    a = ap.parse_args()
+    layouts = _layouts(a.layouts)
+    if problem := off_bar_problem(a.seed, layouts):
+        ap.error(problem)
+    for t in a.variants:
+        variant(marta.load_gait(a.gait), t)  # bad input fails here, before any trial
+    folder = a.out.parent / "gain_probe_scenes"
+    folder.mkdir(parents=True, exist_ok=True)
+    for lay in layouts:
+        scenes.write_scene(scenes.bumps(5.0, lay), folder / f"b{lay}.xml")
+    tasks = [(a.gait, t, lay, a.trials, a.seed, str(folder))
+             for t, lay in itertools.product(a.variants, [*layouts, 0])]  # fmt: skip
+    with ProcessPoolExecutor(a.workers) as ex:
+        rows = list(ex.map(_cell, tasks))
+    gates = {}
+    if a.gate is not None:
+        from marta.recipes import gate_settings
+        from marta.robustness import check_bar
+
+        gseed, glayouts = gate_settings(a.gate)
+        for t in a.variants:
+            res = check_bar(variant(marta.load_gait(a.gait), t), out_dir=a.out.parent /
+                            f"gain_probe_gate/{t}", seed=gseed, workers=a.workers,
+                            progress=False, bump_layouts=glayouts)  # fmt: skip
+            gates[t] = res.to_dict()
+    training = []
+    if a.training:
+        import numpy as np
+
+        from marta.evaluation import EvalSpec, make_evaluator
+
+        for t in a.variants:
+            g = variant(marta.load_gait(a.gait), t)
+            exp = replace(g.experiment, learn=())  # the gains are in the experiment already
+            n = len(exp.conditions) * 2
+            for tseed in a.training:
+                spec = EvalSpec.make(exp, "FF5", n, 20.0, tseed)
+                with make_evaluator(spec, "process", a.workers, None) as ev:
+                    res = ev.evaluate([0], np.array([g.genome]))[0]
+                fell = [k % len(exp.conditions) for k, tr in enumerate(res.trials) if tr["fell"]]
+                training.append({"variant": t, "seed": tseed, "trials": n,
+                                 "trials_up": n - len(fell), "fitness": float(res.fitness),
+                                 "fell_conditions": fell})  # fmt: skip
+                print(f"training trials, {t}, seed {tseed}: {n - len(fell)}/{n} up, FF5 "
+                      f"{res.fitness:.1f}, fell in conditions {fell}")  # fmt: skip
+    atomic_write_json(a.out, {"gait": a.gait, "seed": a.seed, "trials": a.trials,
+                              "layouts": layouts, "rows": rows, "gates": gates,
+                              "training": training})  # fmt: skip
+    print("| variant | bumps (all layouts) | flat 35 s | gate items |\n|---|---|---|---|")
+    for t in a.variants:
+        bumps = [r for r in rows if r["variant"] == t and r["floor"] != "flat"]
+        flat = next(r for r in rows if r["variant"] == t and r["floor"] == "flat")
+        up, n = sum(r["trials_up"] for r in bumps), sum(r["trials"] for r in bumps)
+        gate = ""
+        if t in gates:
+            items = gates[t]["items"]
+            gate = f"{gates[t]['items_passed']}/{len(items)} (" + ", ".join(
+                f"{it['item'].split()[0]} {it.get('survival', it.get('mean_dx_m')):.2f}"
+                for it in items) + ")"  # fmt: skip
+        print(f"| {t} | {up}/{n} ({up / n:.0%}) | {flat['trials_up']}/{flat['trials']}, "
+              f"{flat['mean_dx_m']:.2f} m | {gate} |")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
