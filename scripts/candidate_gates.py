@@ -8,7 +8,8 @@ Usage:
     python scripts/candidate_gates.py runs/recipe10/robust_s1 --stages tune harden \
         --out runs/cand/s1 [--bar] [--workers 2]
 
-Writes OUT/<stage>/cNN/{gate,bar}/bar.json (cached: walked once) and OUT/candidates.json.
+Writes OUT/<stage>/cNN/{gate,bar}/bar.json (cached: walked once) and OUT/candidates.json
+(with ``--ranks R ...``, only those candidates, and OUT/candidates_<stages>.json).
 """
 
 from __future__ import annotations
@@ -53,6 +54,8 @@ def main() -> None:
     ap.add_argument("--stages", nargs="+", required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--bar", action="store_true", help="walk the bar too, not only the gate")
+    ap.add_argument("--ranks", type=int, nargs="*", default=None,
+                    help="only these re-test ranks (0: the stage's pick)")  # fmt: skip
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args()
     recipe, seed, outcomes = stage_outcomes(a.root)
@@ -64,6 +67,8 @@ def main() -> None:
         sel = json.loads((o.path / "selection.json").read_text())
         carried = outcomes[k - 1].learned if k else {}
         for r, cand in enumerate(sel["ranking"]):
+            if a.ranks is not None and r not in a.ranks:
+                continue
             oc = replace(
                 o,
                 pick=[float(cand["genome"][n]) for n in GENE_NAMES],
@@ -80,7 +85,8 @@ def main() -> None:
                 row["bar"] = _brief(b)
             print(json.dumps(row), flush=True)
             table.append(row)
-    atomic_write_json(out / "candidates.json", {"root": str(root), "seed": seed, "rows": table})
+    name = "candidates.json" if a.ranks is None else f"candidates_{'_'.join(a.stages)}.json"
+    atomic_write_json(out / name, {"root": str(root), "seed": seed, "rows": table})
 
 
 if __name__ == "__main__":

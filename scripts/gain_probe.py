@@ -3,7 +3,8 @@
 Each variant changes the gait's balance gains (``kd_roll=x2``: twice its value;
 ``kd_roll=0.12``: that value; several, comma-separated). Every variant walks ``--trials``
 20 s trials on each 5 mm bump layout of ``--layouts`` (none the bar's) and on the flat floor
-(35 s), trial seed ``--seed``; with ``--gate SEED`` it also walks the gate of recipe seed
+(35 s), trial seed ``--seed``; with ``--slope DIR``, also ``--slope-trials`` trials on a 3 deg
+slope rising that way; with ``--gate SEED`` it also walks the gate of recipe seed
 SEED (`marta.recipes.gate_settings`: the bar's items on the recipe's own trials).
 
     python scripts/gain_probe.py runs/recipe10/robust_s2b/best.json base kd_roll=x2 \
@@ -48,9 +49,14 @@ def _layouts(specs: list[str]) -> list[int]:
     return out
 
 
-def _cell(task: tuple[str, str, int, int, int, str]) -> dict:
+def _cell(task: tuple[str, str, int | str, int, int, str]) -> dict:
     path, tag, layout, trials, seed, folder = task
     g = variant(marta.load_gait(path), tag)
+    if isinstance(layout, str):  # a slope
+        r = marta.walk(g, trials=trials, seed=seed, seconds=20.0, say=None,
+                       scene=str(Path(folder) / f"slope_{layout}.xml"))  # fmt: skip
+        return {"variant": tag, "floor": f"slope {layout}", "trials_up": sum(not t["fell"] for
+                t in r.trials), "trials": trials, "mean_dx_m": float(r.mean["dx_m"])}  # fmt: skip
     scene = str(Path(folder) / f"b{layout}.xml") if layout else None
     r = marta.walk(g, trials=trials, seed=seed, seconds=20.0 if layout else 35.0, scene=scene,
                    say=None)  # fmt: skip
@@ -67,6 +73,13 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=4, help="per layout (and on the flat floor)")
     ap.add_argument("--seed", type=int, default=5151)
     ap.add_argument("--gate", type=int, default=None, help="also walk this recipe seed's gate")
+    ap.add_argument(
+        "--slope",
+        choices=("up", "down", "left", "right"),
+        default=None,
+        help="also walk 3 deg slopes rising this way, --slope-trials trials",
+    )
+    ap.add_argument("--slope-trials", type=int, default=20)
     ap.add_argument("--training", type=int, nargs="*", default=[],
                     help="also score each variant on its experiment's training trials "
                     "(36, FF5) for each of these trial seeds")  # fmt: skip
@@ -82,8 +95,13 @@ def main() -> None:
     folder.mkdir(parents=True, exist_ok=True)
     for lay in layouts:
         scenes.write_scene(scenes.bumps(5.0, lay), folder / f"b{lay}.xml")
-    tasks = [(a.gait, t, lay, a.trials, a.seed, str(folder))
-             for t, lay in itertools.product(a.variants, [*layouts, 0])]  # fmt: skip
+    tasks: list[tuple[str, str, int | str, int, int, str]] = [
+        (a.gait, t, lay, a.trials, a.seed, str(folder))
+        for t, lay in itertools.product(a.variants, [*layouts, 0])
+    ]
+    if a.slope:
+        scenes.write_scene(scenes.slope(3.0, a.slope), folder / f"slope_{a.slope}.xml")
+        tasks += [(a.gait, t, a.slope, a.slope_trials, a.seed, str(folder)) for t in a.variants]
     with ProcessPoolExecutor(a.workers) as ex:
         rows = list(ex.map(_cell, tasks))
     gates = {}
@@ -120,9 +138,13 @@ def main() -> None:
     atomic_write_json(a.out, {"gait": a.gait, "seed": a.seed, "trials": a.trials,
                               "layouts": layouts, "rows": rows, "gates": gates,
                               "training": training})  # fmt: skip
-    print("| variant | bumps (all layouts) | flat 35 s | gate items |\n|---|---|---|---|")
+    print(
+        "| variant | bumps (all layouts) | flat 35 s | slope | gate items |\n|---|---|---|---|---|"
+    )
     for t in a.variants:
-        bumps = [r for r in rows if r["variant"] == t and r["floor"] != "flat"]
+        bumps = [r for r in rows if r["variant"] == t and isinstance(r["floor"], int)]
+        sl = [r for r in rows if r["variant"] == t and str(r["floor"]).startswith("slope")]
+        slope = f"{sl[0]['trials_up']}/{sl[0]['trials']}" if sl else ""
         flat = next(r for r in rows if r["variant"] == t and r["floor"] == "flat")
         up, n = sum(r["trials_up"] for r in bumps), sum(r["trials"] for r in bumps)
         gate = ""
@@ -132,7 +154,7 @@ def main() -> None:
                 f"{it['item'].split()[0]} {it.get('survival', it.get('mean_dx_m')):.2f}"
                 for it in items) + ")"  # fmt: skip
         print(f"| {t} | {up}/{n} ({up / n:.0%}) | {flat['trials_up']}/{flat['trials']}, "
-              f"{flat['mean_dx_m']:.2f} m | {gate} |")  # fmt: skip
+              f"{flat['mean_dx_m']:.2f} m | {slope} | {gate} |")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -354,8 +354,9 @@ _HARDEN = replace(
     # bump survival on 20 fresh layouts from 66-69 % to 79-89 % at the same speed; training's
     # five bump trials per genome, two of them with latency (which the extra damping costs),
     # cannot see it (RESULTS §20). So the pick's kd_roll is scaled and walked on the bar's
-    # items before the gate.
-    polish={"kd_roll": (1.0, 1.5, 2.0, 2.5)},
+    # items before the gate; with the ankle pitch gain, which took seed 2's polished pick
+    # from 34 to 39 of 40 trials 3 deg downhill, the one item it still failed (RESULTS §20).
+    polish={"kd_roll": (1.0, 1.5, 2.0, 2.5), "kp_pitch": (1.0, 1.5)},
 )
 
 
