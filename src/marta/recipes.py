@@ -999,6 +999,47 @@ def gate_settings(seed: int) -> tuple[int, tuple[int, ...]]:
     return stage_seed(seed, 0, 3), layouts
 
 
+def _walk_bar(
+    recipe: Recipe,
+    seed: int,
+    outcomes: list[StageOutcome],
+    root: Path,
+    out: Path,
+    trials: int,
+    settings: tuple[int, tuple[int, ...]],
+    execution: Any,
+    progress: bool,
+    say: Say,
+    label: str = "",
+) -> dict[str, Any]:
+    """The bar's items walked by the last of `outcomes`' picks into ``out`` (a folder).
+
+    ``out.json`` beside it keeps the result (bar.json's form plus ``wall_seconds``) as soon
+    as it is walked, and is read back instead of walking again: a gate's candidate or a
+    polish's combination, resumed.
+    """
+    from marta.gait import gait_from_dict
+    from marta.robustness import check_bar
+
+    done = out.with_suffix(".json")
+    if done.is_file():
+        return read_json_object(done)
+    gait = gait_from_dict(pick_gait(recipe, seed, outcomes, root), str(outcomes[-1].path))
+    res = check_bar(
+        gait,
+        out_dir=out,
+        trials=trials,
+        seed=settings[0],
+        workers=execution.workers,
+        progress=progress,
+        bump_layouts=settings[1],
+    )
+    say(f"{label}{res.summary()}")
+    doc = {**res.to_dict(), "wall_seconds": res.wall_s}
+    atomic_write_json(done, doc)
+    return doc
+
+
 def polish_settings(seed: int, index: int) -> tuple[int, tuple[int, ...]]:
     """The trial seed and bump layouts a stage's polish walks on (`Stage.polish`).
 
@@ -1028,9 +1069,6 @@ def _polish(
     (the first, the unchanged gains, on a tie). Each combination's result is kept as it finishes
     (``polish/vNN.json``), so a resumed polish walks only the rest.
     """
-    from marta.gait import gait_from_dict
-    from marta.robustness import check_bar
-
     o = outcomes[-1]
     if (o.path / POLISH).is_file():
         return read_json_object(o.path / POLISH)
@@ -1049,27 +1087,11 @@ def _polish(
     rows = []
     for v, combo in enumerate(combos):
         values = {n: o.learned[n] * m for n, m in zip(names, combo, strict=True)}
-        f = o.path / POLISH_DIR / f"v{v:02d}.json"
-        if f.is_file():
-            doc = read_json_object(f)
-        else:
-            cand = replace(o, learned={**o.learned, **values})
-            gait = gait_from_dict(
-                pick_gait(recipe, seed, [*outcomes[:-1], cand], root), str(o.path)
-            )
-            res = check_bar(
-                gait,
-                out_dir=o.path / POLISH_DIR / f"v{v:02d}",
-                trials=st.polish_trials,
-                seed=pseed,
-                workers=execution.workers,
-                progress=progress,
-                bump_layouts=layouts,
-            )
-            say(f"{', '.join(f'{n} x{m:g}' for n, m in zip(names, combo, strict=True))}: "
-                f"{res.summary()}")  # fmt: skip
-            doc = {**res.to_dict(), "wall_seconds": res.wall_s}
-            atomic_write_json(f, doc)
+        cand = replace(o, learned={**o.learned, **values})
+        label = ", ".join(f"{n} x{m:g}" for n, m in zip(names, combo, strict=True)) + ": "
+        doc = _walk_bar(recipe, seed, [*outcomes[:-1], cand], root,
+                        o.path / POLISH_DIR / f"v{v:02d}", st.polish_trials,
+                        (pseed, layouts), execution, progress, say, label)  # fmt: skip
         weakest, items, margin = polish_score(doc)
         rows.append({"multipliers": dict(zip(names, combo, strict=True)), "values": values,
                      "items_passed": items, "passed": doc["passed"], "weakest": weakest,
@@ -1170,9 +1192,6 @@ def _gate(
     wall time every walked candidate's, with ``candidate`` (its rank) and ``candidates``
     (each walked one's figures).
     """
-    from marta.gait import gait_from_dict
-    from marta.robustness import check_bar
-
     o = outcomes[-1]
     if (o.path / GATE).is_file():
         return read_json_object(o.path / GATE)
@@ -1189,26 +1208,11 @@ def _gate(
     )
     docs: list[dict[str, Any]] = []
     for r in range(n):
-        cand_file = o.path / GATE_DIR / f"c{r:02d}.json"
-        if cand_file.is_file():
-            doc = read_json_object(cand_file)
-        else:
-            cand = _as_candidate(o, ranking[r], carried) if r else o
-            gait = gait_from_dict(
-                pick_gait(recipe, seed, [*outcomes[:-1], cand], root), str(o.path)
-            )
-            res = check_bar(
-                gait,
-                out_dir=o.path / GATE_DIR / f"c{r:02d}",
-                trials=recipe.gate_trials,
-                seed=gate_seed,
-                workers=execution.workers,
-                progress=progress,
-                bump_layouts=layouts,
-            )
-            say(f"candidate {r + 1}/{n}: {res.summary()}" if n > 1 else res.summary())
-            doc = {**res.to_dict(), "wall_seconds": res.wall_s}
-            atomic_write_json(cand_file, doc)
+        cand = _as_candidate(o, ranking[r], carried) if r else o
+        label = f"candidate {r + 1}/{n}: " if n > 1 else ""
+        doc = _walk_bar(recipe, seed, [*outcomes[:-1], cand], root,
+                        o.path / GATE_DIR / f"c{r:02d}", recipe.gate_trials,
+                        (gate_seed, layouts), execution, progress, say, label)  # fmt: skip
         docs.append(doc)
         if doc["passed"]:
             break
