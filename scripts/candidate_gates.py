@@ -16,13 +16,11 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import replace
 from pathlib import Path
 
 from marta.atomic import atomic_write_json
-from marta.control.tfs import GENE_NAMES
 from marta.gait import gait_from_dict
-from marta.recipes import gate_score, gate_settings, pick_gait, stage_outcomes
+from marta.recipes import _as_candidate, gate_score, gate_settings, pick_gait, stage_outcomes
 from marta.robustness import check_bar
 
 
@@ -69,12 +67,7 @@ def main() -> None:
         for r, cand in enumerate(sel["ranking"]):
             if a.ranks is not None and r not in a.ranks:
                 continue
-            oc = replace(
-                o,
-                pick=[float(cand["genome"][n]) for n in GENE_NAMES],
-                learned={**carried, **cand.get("learned", {})},
-                retest={x: cand[x] for x in ("trials_up", "trials", "mean_dx_m", "mean_time_s")},
-            )
+            oc = _as_candidate(o, cand, carried)
             gait = gait_from_dict(pick_gait(recipe, seed, [*outcomes[:k], oc], root), str(o.path))
             row = {"stage": o.name, "rank": r, "genome_id": cand["genome_id"],
                    "trials_up": cand["trials_up"], "mean_dx_m": cand["mean_dx_m"]}  # fmt: skip
