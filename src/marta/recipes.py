@@ -933,19 +933,11 @@ def _outcome(
     sel_file = path / SELECTION
     if stage.select_top > 0 and sel_file.is_file():
         sel = read_json_object(sel_file)
-        top = sel["ranking"][0]
-        return StageOutcome(
-            index,
-            stage.name,
-            path,
-            [float(top["genome"][n]) for n in GENE_NAMES],
-            SELECTION,
-            evals + int(sel["evaluations"]),
-            wall + float(sel["wall_seconds"]),
-            best_fit,
-            {k: top[k] for k in ("trials_up", "trials", "mean_dx_m", "mean_time_s")},
-            learned={**(carried or {}), **top.get("learned", {})},
-        )
+        # The re-test's first is the pick: its genome, figures and learned gains.
+        stub = StageOutcome(index, stage.name, path, [], SELECTION,
+                            evals + int(sel["evaluations"]),
+                            wall + float(sel["wall_seconds"]), best_fit)  # fmt: skip
+        return _as_candidate(stub, sel["ranking"][0], carried)
     genome = run.best["genome"]
     return StageOutcome(
         index, stage.name, path, [float(genome[n]) for n in GENE_NAMES], BEST, evals, wall,
