@@ -23,7 +23,8 @@ from marta import scenes
 from marta.atomic import atomic_write_json
 
 
-def _layouts(specs: list[str]) -> list[int]:
+def parse_layouts(specs: list[str]) -> list[int]:
+    """Layout seeds from ``--layouts`` words: single seeds or inclusive ranges ``a-b``."""
     out: list[int] = []
     for s in specs:
         lo, _, hi = s.partition("-")
@@ -52,7 +53,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
-    layouts = _layouts(a.layouts)
+    layouts = parse_layouts(a.layouts)
     folder = a.out.parent / "bump_layout_scenes"
     folder.mkdir(parents=True, exist_ok=True)
     for lay in layouts:

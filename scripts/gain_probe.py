@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
@@ -24,6 +25,10 @@ from marta import scenes
 from marta.atomic import atomic_write_json
 from marta.gait import Gait
 from marta.robustness import off_bar_problem
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bump_layouts import parse_layouts  # noqa: E402
 
 
 def variant(g: Gait, tag: str) -> Gait:
@@ -39,14 +44,6 @@ def variant(g: Gait, tag: str) -> Gait:
         kw[name] = getattr(b, name) * float(value[1:]) if value.startswith("x") else float(value)
     bal = replace(b, **kw)
     return replace(g, experiment=replace(g.experiment, controller=replace(c, balance=bal)))
-
-
-def _layouts(specs: list[str]) -> list[int]:
-    out: list[int] = []
-    for s in specs:
-        lo, _, hi = s.partition("-")
-        out.extend(range(int(lo), int(hi or lo) + 1))
-    return out
 
 
 def _cell(task: tuple[str, str, int | str, int, int, str]) -> dict:
@@ -86,7 +83,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
-    layouts = _layouts(a.layouts)
+    layouts = parse_layouts(a.layouts)
     if problem := off_bar_problem(a.seed, layouts):
         ap.error(problem)
     for t in a.variants:
