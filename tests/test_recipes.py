@@ -245,12 +245,20 @@ def test_accepts_needs_a_walking_retest():
     st = replace(TINY.stages[0], max_restarts=1, restart_min_up=0.5, restart_min_dx_m=0.5)
     from marta.recipes import StageOutcome
 
-    def out(up: int, dx: float) -> StageOutcome:
+    def out(up: int, dx: float, period: float = 0.6) -> StageOutcome:
         rt = {"trials_up": up, "trials": 4, "mean_dx_m": dx, "mean_time_s": 1.0}
-        return StageOutcome(0, "explore", Path("."), [0.0] * 9, "selection.json", 1, 0.0, 0.0, rt)
+        pick = [period] + [0.0] * 8  # T is the first gene
+        return StageOutcome(0, "explore", Path("."), pick, "selection.json", 1, 0.0, 0.0, rt)
 
     assert st.accepts(out(2, 0.5)) and not st.accepts(out(1, 2.0)) and not st.accepts(out(4, 0.4))
     assert TINY.stages[0].accepts(out(0, 0.0))  # no restarts allowed: anything goes on
+    # A shuffle that walks is refused where a least period is asked for (robust's explore).
+    short = replace(st, restart_min_period_s=0.4)
+    assert st.accepts(out(4, 1.3, 0.25)) and not short.accepts(out(4, 1.3, 0.25))
+    assert short.accepts(out(4, 1.3, 0.4))
+    robust_explore = get_recipe("robust").stages[0]
+    assert robust_explore.restart_min_period_s == 0.4
+    assert Stage.from_dict(robust_explore.to_dict()) == robust_explore
 
 
 def test_a_stage_learns_balance_gains_and_later_stages_keep_them(tmp_path):

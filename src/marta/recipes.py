@@ -108,6 +108,9 @@ class Stage:
             that found no walker).
         restart_min_up: Least fraction of re-test trials the pick must stay up in.
         restart_min_dx_m: Least mean forward distance of the pick's re-test [m].
+        restart_min_period_s: Least gait period `T` of the pick [s] (0: any). The thesis's
+            FF1 drove its GA to steps of T = 0.1 s; a 0.25 s shuffle that walks a metre
+            passes the other two tests, and no later stage lengthened it (RESULTS §21).
         learn: Gains the stage learns beside the genome (`Experiment.learn`: the
             walking-balance gains, the waist pitch kp). They start from the previous
             pick's (or the experiment's) values, and later stages keep what was learned.
@@ -155,6 +158,7 @@ class Stage:
     max_restarts: int = 0
     restart_min_up: float = 0.5
     restart_min_dx_m: float = 0.5
+    restart_min_period_s: float = 0.0
     learn: tuple[str, ...] = ()
     scan: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     scan_trials: int = 0
@@ -167,9 +171,12 @@ class Stage:
         """Whether a finished attempt's pick is good enough to go on (no restart).
 
         With restarts allowed, the pick must have stayed up in at least `restart_min_up`
-        of its re-test trials (of its own trials without a re-test) and walked at least
-        `restart_min_dx_m` on average.
+        of its re-test trials (of its own trials without a re-test), walked at least
+        `restart_min_dx_m` on average, and have a period `T` of at least
+        `restart_min_period_s`.
         """
+        from marta.control.tfs import GENE_NAMES
+
         if self.max_restarts == 0:
             return True
         rt = outcome.retest
@@ -178,6 +185,7 @@ class Stage:
         return (
             rt["trials_up"] >= self.restart_min_up * rt["trials"]
             and rt["mean_dx_m"] >= self.restart_min_dx_m
+            and outcome.pick[GENE_NAMES.index("T")] >= self.restart_min_period_s
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -201,6 +209,7 @@ class Stage:
             "max_restarts": self.max_restarts,
             "restart_min_up": self.restart_min_up,
             "restart_min_dx_m": self.restart_min_dx_m,
+            "restart_min_period_s": self.restart_min_period_s,
             "learn": list(self.learn),
             "scan": {k: list(v) for k, v in self.scan.items()},
             "scan_trials": self.scan_trials,
@@ -293,6 +302,10 @@ _GA_EXPLORE = replace(
     description="the thesis's steady-state GA from a uniformly random population",
     optimizer="ga",
     generations=30,  # 40 + 30 x 32 = 1000 evaluations, as MAP-Elites' 40 x 25
+    # Seed 3's GA handed on a 0.25 s shuffle (1.27 m in 20 s, every other candidate a
+    # stander); the walk and robust stages kept its period and passed 2 of 6 gate items.
+    # Seeds 1 and 2's explore picks had T 0.74 and 0.59 s, the shipped gait 0.60 s.
+    restart_min_period_s=0.4,
 )
 
 
