@@ -77,6 +77,9 @@ class BalanceConfig:
             min(1, 2 × the foot's share of the load). Which sign helps was measured
             (RESULTS §21).
         sole_tau_s: Time constant of the imbalance's low-pass filter [s].
+        sole_evert: Constant eversion of both soles [rad]: each ankle rolls its sole's
+            outer edge up by this much, times the damping factor. The learned gaits load
+            their soles' outer pads alone most of the stance (RESULTS §21).
         limit_rad: Largest correction of any one joint [rad].
         integral_limit: Largest |integral| of an error [rad·s].
     """
@@ -96,6 +99,7 @@ class BalanceConfig:
     swing_toe: float = 0.0
     sole_roll: float = 0.0
     sole_tau_s: float = 0.03
+    sole_evert: float = 0.0
     limit_rad: float = 0.3
     integral_limit: float = 0.5
 
@@ -130,9 +134,10 @@ class BalanceConfig:
         if (self.swing_lift, self.swing_toe) == (0.0, 0.0):
             d.pop("swing_lift")
             d.pop("swing_toe")
-        if (self.sole_roll, self.sole_tau_s) == (0.0, 0.03):
+        if (self.sole_roll, self.sole_tau_s, self.sole_evert) == (0.0, 0.03, 0.0):
             d.pop("sole_roll")
             d.pop("sole_tau_s")
+            d.pop("sole_evert")
         return d
 
 
@@ -160,6 +165,7 @@ GAIN_BOUNDS: dict[str, tuple[float, float]] = {
     "swing_lift": (0.0, 0.5),
     "swing_toe": (-0.3, 0.3),
     "sole_roll": (-0.5, 0.5),
+    "sole_evert": (-0.2, 0.2),
 }
 
 
@@ -238,6 +244,9 @@ class BalanceController:
             out[_ANKLE_ROLL[side]] += _clip(w * ank_r - c.floor_roll * floor_r, lim)
             out[_HIP_PITCH[side]] += _clip((1.0 - w) * step_p, lim)
             out[_HIP_ROLL[side]] += _clip((1.0 - w) * step_r, lim)
+            if c.sole_evert != 0.0:
+                # Both ankle roll axes are +x: the left sole's outer edge (+y) rises with +.
+                out[_ANKLE_ROLL[side]] += _clip(d_f * c.sole_evert, lim) * (1.0, -1.0)[side]
             if c.sole_roll != 0.0:
                 out[_ANKLE_ROLL[side]] += _clip(
                     min(1.0, 2.0 * w) * c.sole_roll * self._sole_imbalance(f[side], side), lim
