@@ -52,9 +52,7 @@ def test_bad_gains_are_named():
         BalanceConfig(kp_pitch=float("nan"))
     with pytest.raises(MartaInputError, match="limit_rad"):
         BalanceConfig(limit_rad=2.0)
-    assert set(GAIN_BOUNDS) <= set(
-        BalanceConfig(floor_pitch=0.1, swing_lift=0.1, sole_roll=0.1).to_dict()
-    )
+    assert set(GAIN_BOUNDS) <= set(BalanceConfig(floor_pitch=0.1, swing_lift=0.1).to_dict())
 
 
 def _standing_state(foot_pitch: float, load: tuple[float, float]):
@@ -129,38 +127,3 @@ def test_swing_clearance_folds_only_the_unloaded_leg_with_its_sole_parallel():
         ctl.act(_standing_state(0.0, load), out, 0.0, 1.0)
         assert not out.any()
     assert "swing_lift" not in BalanceConfig(kp_pitch=1.0).to_dict()
-
-
-def test_sole_compliance_rolls_each_loaded_ankle_toward_its_soles_loaded_edge():
-    from marta import robot
-    from marta.control.balance import BalanceController
-
-    pads = {p: i for i, p in enumerate(robot.FOOT_PADS)}
-    roll = [robot.JOINT_INDEX[f"{s}_ankle_roll"] for s in ("left", "right")]
-    ctl = BalanceController(
-        BalanceConfig(sole_roll=0.2, sole_tau_s=0.01), 0.5, np.zeros((SWAY_BINS, 4)), 0.01
-    )
-    state = _standing_state(0.0, (0.0, 0.0))
-    # Both feet loaded on their outer edges: the left's is +y, the right's -y.
-    state.foot_force[:, pads["ball_out"]] = 20.0
-    out = np.zeros(robot.DOF)
-    ctl.act(state, out, 0.0, 1.0)  # tau = dt: the filter takes the reading at once
-    assert out[roll].tolist() == pytest.approx([0.2, -0.2])
-    assert not np.delete(out, roll).any()
-    state.foot_force[0, pads["ball_in"]] = 20.0  # the left sole evenly loaded now
-    out[:] = 0.0
-    ctl.act(state, out, 0.0, 1.0)
-    assert out[roll[0]] == pytest.approx(0.0) and out[roll[1]] < 0.0
-    # The toe pad is on the midline; an unloaded foot reads no imbalance.
-    slow = BalanceController(
-        BalanceConfig(sole_roll=0.2, sole_tau_s=0.1), 0.5, np.zeros((SWAY_BINS, 4)), 0.01
-    )
-    state = _standing_state(0.0, (0.0, 0.0))
-    state.foot_force[0, pads["toe"]] = 30.0
-    state.foot_force[1, pads["heel_in"]] = 30.0
-    out[:] = 0.0
-    slow.act(state, out, 0.0, 1.0)
-    assert out[roll[0]] == 0.0 and out[roll[1]] == pytest.approx(0.2 * 0.1)  # low-pass, +y
-    assert "sole_roll" not in BalanceConfig(kp_pitch=1.0).to_dict()
-    with pytest.raises(MartaInputError, match="sole_tau_s"):
-        BalanceConfig(sole_tau_s=0.0)

@@ -14,10 +14,7 @@ module adds, on top of the gait's targets:
   the floor's slope, and both ankles are offset by a gain times it from the first step;
 * **swing-foot clearance**: the leg whose pads carry (almost) nothing is folded further
   (hip and ankle flex by half of the extra knee bend, so the sole stays parallel) and its
-  toe is lifted, so that the swing foot clears bump edges it would otherwise catch;
-* **sole compliance** from the foot pads: a loaded foot whose load sits on one edge of its
-  sole (a bump under that edge) has its ankle rolled by a gain times the low-pass filtered
-  lateral imbalance, so the sole settles on the bump instead of tipping the leg about it.
+  toe is lifted, so that the swing foot clears bump edges it would otherwise catch.
 
 The error is measured against the gait's **own sway**: the pelvis normally swings a few
 degrees every cycle, and feedback on the raw angles would fight the gait. The sway is a
@@ -71,15 +68,6 @@ class BalanceConfig:
             max(0, 1 − 2 × the leg's share of the pad load) × the damping factor: full
             with an unloaded foot once the ramp is over, none from double support on.
         swing_toe: Toe-up ankle pitch of the swing foot [rad], by the same gate.
-        sole_roll: Sole compliance: each ankle's roll target moves by sole_roll × its foot's
-            lateral load imbalance [rad per unit imbalance]: (outer − inner pads) / the
-            foot's load, signed +y (left) for both feet, low-pass filtered, times
-            min(1, 2 × the foot's share of the load). Which sign helps was measured
-            (RESULTS §21).
-        sole_tau_s: Time constant of the imbalance's low-pass filter [s].
-        sole_evert: Constant eversion of both soles [rad]: each ankle rolls its sole's
-            outer edge up by this much, times the damping factor. The learned gaits load
-            their soles' outer pads alone most of the stance (RESULTS §21).
         limit_rad: Largest correction of any one joint [rad].
         integral_limit: Largest |integral| of an error [rad·s].
     """
@@ -97,9 +85,6 @@ class BalanceConfig:
     floor_tau_s: float = 0.3
     swing_lift: float = 0.0
     swing_toe: float = 0.0
-    sole_roll: float = 0.0
-    sole_tau_s: float = 0.03
-    sole_evert: float = 0.0
     limit_rad: float = 0.3
     integral_limit: float = 0.5
 
@@ -134,10 +119,6 @@ class BalanceConfig:
         if (self.swing_lift, self.swing_toe) == (0.0, 0.0):
             d.pop("swing_lift")
             d.pop("swing_toe")
-        if (self.sole_roll, self.sole_tau_s, self.sole_evert) == (0.0, 0.03, 0.0):
-            d.pop("sole_roll")
-            d.pop("sole_tau_s")
-            d.pop("sole_evert")
         return d
 
 
@@ -146,7 +127,6 @@ _SETTING_RANGES: dict[str, tuple[float, float]] = {
     "limit_rad": (0.0, 1.0),
     "integral_limit": (0.0, 1.0),
     "floor_tau_s": (0.01, 10.0),
-    "sole_tau_s": (0.001, 1.0),
 }
 
 
@@ -164,8 +144,6 @@ GAIN_BOUNDS: dict[str, tuple[float, float]] = {
     "floor_roll": (-2.0, 2.0),
     "swing_lift": (0.0, 0.5),
     "swing_toe": (-0.3, 0.3),
-    "sole_roll": (-0.5, 0.5),
-    "sole_evert": (-0.2, 0.2),
 }
 
 
@@ -195,14 +173,11 @@ class BalanceController:
         #: Whether `act` reads the feet's IMUs (the floor feed-forward is on); the
         #: controller's `reads` declares them from this.
         self.uses_floor = config.floor_pitch != 0.0 or config.floor_roll != 0.0
-        self._sole = [0.0, 0.0]  # filtered lateral imbalance of each foot, +y
-        self._sole_alpha = min(1.0, ctrl_dt / config.sole_tau_s)
 
     def reset(self) -> None:
         """Clear the integrals and the floor estimate."""
         self._ip = self._ir = 0.0
         self._floor = None
-        self._sole = [0.0, 0.0]
 
     def act(self, state: RobotState, out: np.ndarray, t: float, d_f: float) -> None:
         """Correct `out` in place.
@@ -244,13 +219,6 @@ class BalanceController:
             out[_ANKLE_ROLL[side]] += _clip(w * ank_r - c.floor_roll * floor_r, lim)
             out[_HIP_PITCH[side]] += _clip((1.0 - w) * step_p, lim)
             out[_HIP_ROLL[side]] += _clip((1.0 - w) * step_r, lim)
-            if c.sole_evert != 0.0:
-                # Both ankle roll axes are +x: the left sole's outer edge (+y) rises with +.
-                out[_ANKLE_ROLL[side]] += _clip(d_f * c.sole_evert, lim) * (1.0, -1.0)[side]
-            if c.sole_roll != 0.0:
-                out[_ANKLE_ROLL[side]] += _clip(
-                    min(1.0, 2.0 * w) * c.sole_roll * self._sole_imbalance(f[side], side), lim
-                )
             if self._swing and total >= 1.0:
                 # Joint signs: pitch joints turn about -y, so + swings the leg forward and
                 # lifts the toe; the knee bends negative (decoupled's mapping).
@@ -260,21 +228,6 @@ class BalanceController:
                 out[_KNEE_PITCH[side]] -= lift
                 out[_HIP_PITCH[side]] += 0.5 * lift
                 out[_ANKLE_PITCH[side]] += 0.5 * lift + _clip(gate * c.swing_toe, lim)
-
-    def _sole_imbalance(self, pads: np.ndarray, side: int) -> float:
-        """The foot's lateral load imbalance, +y, low-pass filtered (−1..1).
-
-        Pads heel, mid and ball each have an inner and an outer one (`robot.FOOT_PADS`);
-        the toe pad is on the midline. The left foot's outer edge is +y, the right's −y. An
-        unloaded foot reads 0, so its filter decays while it swings.
-        """
-        p = pads.tolist()
-        load = p[0] + p[1] + p[2] + p[3] + p[4] + p[5]
-        e = (p[1] + p[3] + p[5] - p[0] - p[2] - p[4]) / load if load >= 1.0 else 0.0
-        if side == 1:
-            e = -e
-        self._sole[side] += self._sole_alpha * (e - self._sole[side])
-        return self._sole[side]
 
     def _floor_estimate(
         self, state: RobotState, share: tuple[float, float], total: float
