@@ -1297,6 +1297,78 @@ def pick_gait(
     }
 
 
+@dataclass(frozen=True)
+class _Walk:
+    """What `_stages` needs to run a recipe's missing steps, not only read its finished ones."""
+
+    execution: Any
+    progress: bool
+    say: Say
+    running: Callable[[int], None]  # called as each stage starts (the status file)
+
+
+def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[StageOutcome]:
+    """Each stage's outcome, in order: its accepted attempt, then its polish and gate.
+
+    With `walk` None, read-only (`stage_outcomes`): it stops at the first step that has not
+    finished. With `walk`, each missing step is run (`run_recipe`): a stage's attempts
+    (restarting while `Stage.accepts` refuses the pick), its polish, its gate; a passed gate
+    ends the recipe there. One loop for both, so a resumed recipe reads back exactly what
+    an uninterrupted one went on from.
+    """
+    outcomes: list[StageOutcome] = []
+    for i, st in enumerate(recipe.stages):
+        if walk is not None:
+            walk.running(i)
+        pick = outcomes[-1].pick if outcomes else None
+        carried = outcomes[-1].learned if outcomes else {}
+        attempts: list[StageOutcome] = []
+        for attempt in range(st.max_restarts + 1):
+            path = stage_dir(root, i, st, attempt)
+            if not _stage_done(st, path):
+                if walk is None:
+                    break
+                _train_stage(recipe, i, st, attempt, seed, pick, path, walk.execution,
+                             walk.progress, walk.say, carried)  # fmt: skip
+            attempts.append(_outcome(i, st, path, carried))
+            if st.accepts(attempts[-1]):
+                break
+            if walk is not None and attempt < st.max_restarts:
+                walk.say(
+                    f"stage {i + 1} ({st.name}): its pick is not a walker yet; restart "
+                    f"{attempt + 1}/{st.max_restarts} from a fresh random population"
+                )
+        # Finished: accepted, or out of restarts (then the last attempt's pick goes on).
+        if not attempts or not (st.accepts(attempts[-1]) or len(attempts) > st.max_restarts):
+            break
+        outcomes.append(_merge_attempts(attempts))
+        if st.polish:
+            if walk is not None:
+                polish = _polish(recipe, seed, outcomes, root, walk.execution, walk.progress,
+                                 walk.say)  # fmt: skip
+            elif (outcomes[-1].path / POLISH).is_file():
+                polish = read_json_object(outcomes[-1].path / POLISH)
+            else:
+                break
+            outcomes[-1] = _polished(outcomes[-1], polish)
+        if st.gate:
+            if walk is not None:
+                gate = _gate(recipe, seed, outcomes, root, walk.execution, walk.progress,
+                             walk.say, carried)  # fmt: skip
+            elif (outcomes[-1].path / GATE).is_file():
+                gate = read_json_object(outcomes[-1].path / GATE)
+            else:
+                break
+            outcomes[-1] = _gated(outcomes[-1], gate, carried)
+            if gate["passed"]:
+                rest = len(recipe.stages) - i - 1
+                if walk is not None and rest:
+                    walk.say(f"stage {i + 1} ({st.name}): its pick passed the gate; the "
+                             f"{rest} later stages are skipped")  # fmt: skip
+                break
+    return outcomes
+
+
 def stage_outcomes(
     root: str | os.PathLike[str],
 ) -> tuple[Recipe, int, list[StageOutcome]]:
@@ -1314,32 +1386,7 @@ def stage_outcomes(
     doc = read_json_object(root / RECIPE)
     recipe = Recipe.from_dict(doc["recipe"])
     seed = check_seed("seed", doc.get("seed"))
-    outcomes: list[StageOutcome] = []
-    for i, st in enumerate(recipe.stages):
-        carried = outcomes[-1].learned if outcomes else {}
-        attempts: list[StageOutcome] = []
-        for attempt in range(st.max_restarts + 1):
-            path = stage_dir(root, i, st, attempt)
-            if not _stage_done(st, path):
-                break
-            attempts.append(_outcome(i, st, path, carried))
-            if st.accepts(attempts[-1]):
-                break
-        # Finished: accepted, or out of restarts (run_recipe then goes on with the last).
-        if not attempts or not (st.accepts(attempts[-1]) or len(attempts) > st.max_restarts):
-            break
-        outcomes.append(_merge_attempts(attempts))
-        if st.polish:
-            if not (outcomes[-1].path / POLISH).is_file():
-                break  # run_recipe polishes before it goes on
-            outcomes[-1] = _polished(outcomes[-1], read_json_object(outcomes[-1].path / POLISH))
-        if st.gate:
-            gate_file = outcomes[-1].path / GATE
-            if not gate_file.is_file():
-                break  # run_recipe walks the gate before it goes on
-            outcomes[-1] = _gated(outcomes[-1], read_json_object(gate_file), carried)
-            if outcomes[-1].gate["passed"]:  # type: ignore[index]
-                break  # the recipe ended here
+    outcomes = _stages(recipe, seed, root, None)
     return recipe, seed, outcomes
 
 
@@ -1477,43 +1524,16 @@ def run_recipe(
                 )
         lock = claim_directory(root, force, check_replaceable_recipe, "marta recipe")
         atomic_write_json(root / RECIPE, recipe_doc(recipe, seed, root))
-    outcomes: list[StageOutcome] = []
     bar_doc: dict[str, Any] | None = None
     current = 0
+
+    def running(i: int) -> None:
+        nonlocal current
+        current = i
+        _write_status(root, "running", i)
+
     try:
-        for i, st in enumerate(recipe.stages):
-            current = i
-            _write_status(root, "running", i)
-            pick = outcomes[-1].pick if outcomes else None
-            carried = outcomes[-1].learned if outcomes else {}
-            attempts: list[StageOutcome] = []
-            for attempt in range(st.max_restarts + 1):
-                path = stage_dir(root, i, st, attempt)
-                if not _stage_done(st, path):
-                    _train_stage(
-                        recipe, i, st, attempt, seed, pick, path, execution, progress, say, carried
-                    )
-                attempts.append(_outcome(i, st, path, carried))
-                if st.accepts(attempts[-1]):
-                    break
-                if attempt < st.max_restarts:
-                    say(
-                        f"stage {i + 1} ({st.name}): its pick is not a walker yet; restart "
-                        f"{attempt + 1}/{st.max_restarts} from a fresh random population"
-                    )
-            outcomes.append(_merge_attempts(attempts))
-            if st.polish:
-                polish = _polish(recipe, seed, outcomes, root, execution, progress, say)
-                outcomes[-1] = _polished(outcomes[-1], polish)
-            if st.gate:
-                gate = _gate(recipe, seed, outcomes, root, execution, progress, say, carried)
-                outcomes[-1] = _gated(outcomes[-1], gate, carried)
-                if gate["passed"]:
-                    rest = len(recipe.stages) - i - 1
-                    if rest:
-                        say(f"stage {i + 1} ({st.name}): its pick passed the gate; the "
-                            f"{rest} later stages are skipped")  # fmt: skip
-                    break
+        outcomes = _stages(recipe, seed, root, _Walk(execution, progress, say, running))
         chosen = chosen_stage(outcomes)
         best = pick_gait(recipe, seed, outcomes, root, chosen)
         atomic_write_json(root / BEST, best)
