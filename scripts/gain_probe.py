@@ -1,11 +1,12 @@
-"""What scaling one of a gait's balance gains does to 5 mm bumps, the flat floor and the gate.
+"""What changing a gait's balance gains or genes does to 5 mm bumps, the flat floor and the gate.
 
-Each variant changes the gait's balance gains (``kd_roll=x2``: twice its value;
-``kd_roll=0.12``: that value; several, comma-separated). Every variant walks ``--trials``
-20 s trials on each 5 mm bump layout of ``--layouts`` (none the bar's) and on the flat floor
-(35 s), trial seed ``--seed``; with ``--slope DIR``, also ``--slope-trials`` trials on a 3 deg
-slope rising that way; with ``--gate SEED`` it also walks the gate of recipe seed
-SEED (`marta.recipes.gate_settings`: the bar's items on the recipe's own trials).
+Each variant changes the gait's balance gains or TFS genes (``kd_roll=x2``: twice its
+value; ``kd_roll=0.12``: that value; ``T=x0.9``: a 10 % shorter period; several,
+comma-separated). Every variant walks ``--trials`` 20 s trials on each 5 mm bump layout of
+``--layouts`` (none the bar's) and on the flat floor (35 s), trial seed ``--seed``; with
+``--slope DIR``, also ``--slope-trials`` trials on a 3 deg slope rising that way; with
+``--gate SEED`` it also walks the gate of recipe seed SEED (`marta.recipes.gate_settings`:
+the bar's items on the recipe's own trials).
 
     python scripts/gain_probe.py runs/recipe10/robust_s2b/best.json base kd_roll=x2 \
         --layouts 620-639 --seed 5151 --out runs/probe/kd_roll_s2.json
@@ -23,6 +24,7 @@ from pathlib import Path
 import marta
 from marta import scenes
 from marta.atomic import atomic_write_json
+from marta.control.tfs import GENE_NAMES
 from marta.gait import Gait
 from marta.robustness import off_bar_problem
 
@@ -37,13 +39,21 @@ def variant(g: Gait, tag: str) -> Gait:
         return g
     c = g.experiment.controller
     b, kw = c.balance, {}
+    genome = g.genome.copy()
     for part in tag.split(","):
         name, _, value = part.partition("=")
+        if name in GENE_NAMES and value:  # a TFS gene (thesis Table 6), e.g. T=x0.9
+            i = GENE_NAMES.index(name)
+            genome[i] = genome[i] * float(value[1:]) if value.startswith("x") else float(value)
+            continue
         if not hasattr(b, name) or not value:
-            raise SystemExit(f"variant {tag!r}: expected GAIN=xM or GAIN=VALUE (balance gains)")
+            raise SystemExit(
+                f"variant {tag!r}: expected NAME=xM or NAME=VALUE (balance gains, TFS genes)"
+            )
         kw[name] = getattr(b, name) * float(value[1:]) if value.startswith("x") else float(value)
     bal = replace(b, **kw)
-    return replace(g, experiment=replace(g.experiment, controller=replace(c, balance=bal)))
+    exp = replace(g.experiment, controller=replace(c, balance=bal))
+    return replace(g, experiment=exp, genome=genome)
 
 
 def _cell(task: tuple[str, str, int | str, int, int, str]) -> dict:
