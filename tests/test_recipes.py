@@ -238,7 +238,9 @@ def test_a_stage_restarts_from_a_fresh_random_population_until_its_pick_walks(tm
     fits = [r["selection_fitness"] for r in sel["ranking"]]  # select_by="fitness"
     assert fits == sorted(fits, reverse=True)
     run_cli("report", str(root), "--no-video", check=True)
-    assert "1. explore (restart 2)" in (root / "report.html").read_text()
+    page = (root / "report.html").read_text()
+    assert "1. explore (restart 2)" in page
+    assert page.count("refused, restarted") == 2  # the first two attempts' picks, not the last
 
 
 def test_accepts_needs_a_walking_retest():

@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import sys
 from collections.abc import Mapping, Sequence
+from itertools import takewhile
 from pathlib import Path
 from typing import Any
 
@@ -142,18 +143,20 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
     recipe = doc["recipe"]
     stages = []
     for idx, (spec, rel) in enumerate(zip(recipe["stages"], doc["stage_dirs"], strict=True)):
-        for k, path in enumerate(attempt_dirs(root / rel)):
-            if not (path / "config.json").is_file():
-                break
+        dirs = attempt_dirs(root / rel)
+        started = list(takewhile(lambda p: (p / "config.json").is_file(), dirs))
+        for k, path in enumerate(started):
             run = RunDir.read(path)
             sel = read_json_object(path / "selection.json", required=False) or None
             scan = read_json_object(path / "scan.json", required=False) or None
             gate = read_json_object(path / "gate.json", required=False) or None
             polish = read_json_object(path / "polish.json", required=False) or None
             name = f"{idx + 1}. {spec['name']}" + (f" (restart {k})" if k else "")
+            # A later attempt exists: this one's pick was refused (`Stage.accepts`).
+            refused = k < len(started) - 1
             stages.append({"stage": spec, "name": name, "path": path, "run": run,
-                           "history": run.history, "selection": sel,
-                           "scan": scan, "gate": gate, "polish": polish})  # fmt: skip
+                           "history": run.history, "selection": sel, "scan": scan,
+                           "gate": gate, "polish": polish, "refused": refused})  # fmt: skip
             if run.best:
                 build_report(path, video=False, quiet=True)
     if not stages:
@@ -220,6 +223,10 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
         retest = (
             f"{top['trials_up']}/{top['trials']} up, dx {top['mean_dx_m']:.2f} m" if top else "-"
         )
+        if s["refused"]:  # the period is one of the reasons (Stage.restart_min_period_s)
+            period = f", T {top['genome']['T']:.2f} s" if top else ""
+            retest += f"{period}; refused, restarted"
+
         rows.append([
             s["name"], what, st["experiment"], st["optimizer"],
             f"{st['trials']} × {st['seconds']:g} s", ev, f"{wall / 60:.1f} min",
