@@ -143,8 +143,7 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
     recipe = doc["recipe"]
     stages = []
     for idx, (spec, rel) in enumerate(zip(recipe["stages"], doc["stage_dirs"], strict=True)):
-        dirs = attempt_dirs(root / rel)
-        started = list(takewhile(lambda p: (p / "config.json").is_file(), dirs))
+        started = list(takewhile(lambda p: (p / "config.json").is_file(), attempt_dirs(root / rel)))
         for k, path in enumerate(started):
             run = RunDir.read(path)
             sel = read_json_object(path / "selection.json", required=False) or None
@@ -226,7 +225,6 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
         if s["refused"]:  # the period is one of the reasons (Stage.restart_min_period_s)
             period = f", T {top['genome']['T']:.2f} s" if top else ""
             retest += f"{period}; refused, restarted"
-
         rows.append([
             s["name"], what, st["experiment"], st["optimizer"],
             f"{st['trials']} × {st['seconds']:g} s", ev, f"{wall / 60:.1f} min",
