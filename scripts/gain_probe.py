@@ -33,8 +33,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bump_layouts import parse_layouts  # noqa: E402
 
 
+def _changed(old: float, value: str) -> float:
+    """``xM``: `old` times M; otherwise the value itself."""
+    return old * float(value[1:]) if value.startswith("x") else float(value)
+
+
 def variant(g: Gait, tag: str) -> Gait:
-    """`g` with the balance gains `tag` names changed ("base": none)."""
+    """`g` with the balance gains and TFS genes `tag` names changed ("base": none)."""
     if tag == "base":
         return g
     c = g.experiment.controller
@@ -44,31 +49,31 @@ def variant(g: Gait, tag: str) -> Gait:
         name, _, value = part.partition("=")
         if name in GENE_NAMES and value:  # a TFS gene (thesis Table 6), e.g. T=x0.9
             i = GENE_NAMES.index(name)
-            genome[i] = genome[i] * float(value[1:]) if value.startswith("x") else float(value)
-            continue
-        if not hasattr(b, name) or not value:
+            genome[i] = _changed(genome[i], value)
+        elif hasattr(b, name) and value:
+            kw[name] = _changed(getattr(b, name), value)
+        else:
             raise SystemExit(
                 f"variant {tag!r}: expected NAME=xM or NAME=VALUE (balance gains, TFS genes)"
             )
-        kw[name] = getattr(b, name) * float(value[1:]) if value.startswith("x") else float(value)
     bal = replace(b, **kw)
     exp = replace(g.experiment, controller=replace(c, balance=bal))
     return replace(g, experiment=exp, genome=genome)
 
 
 def _cell(task: tuple[str, str, int | str, int, int, str]) -> dict:
+    """One (variant, floor) cell: a slope direction, a bump layout, or 0 for the flat floor."""
     path, tag, layout, trials, seed, folder = task
     g = variant(marta.load_gait(path), tag)
-    if isinstance(layout, str):  # a slope
-        r = marta.walk(g, trials=trials, seed=seed, seconds=20.0, say=None,
-                       scene=str(Path(folder) / f"slope_{layout}.xml"))  # fmt: skip
-        return {"variant": tag, "floor": f"slope {layout}", "trials_up": sum(not t["fell"] for
-                t in r.trials), "trials": trials, "mean_dx_m": float(r.mean["dx_m"])}  # fmt: skip
-    scene = str(Path(folder) / f"b{layout}.xml") if layout else None
-    r = marta.walk(g, trials=trials, seed=seed, seconds=20.0 if layout else 35.0, scene=scene,
-                   say=None)  # fmt: skip
-    return {"variant": tag, "floor": layout or "flat", "trials_up": sum(not t["fell"] for t in
-            r.trials), "trials": trials, "mean_dx_m": float(r.mean["dx_m"])}  # fmt: skip
+    if isinstance(layout, str):
+        floor, scene, seconds = f"slope {layout}", Path(folder) / f"slope_{layout}.xml", 20.0
+    elif layout:
+        floor, scene, seconds = layout, Path(folder) / f"b{layout}.xml", 20.0
+    else:
+        floor, scene, seconds = "flat", None, 35.0
+    r = marta.walk(g, trials=trials, seed=seed, seconds=seconds, scene=scene, say=None)
+    return {"variant": tag, "floor": floor, "trials_up": sum(not t["fell"] for t in r.trials),
+            "trials": trials, "mean_dx_m": float(r.mean["dx_m"])}  # fmt: skip
 
 
 def main() -> None:
