@@ -131,10 +131,18 @@ def test_dead_actor_is_restarted_and_its_genome_rerun(monkeypatch):
 
 
 # ------------------------------------------------------------------ two-node cluster
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def _free_ports(n: int) -> list[int]:
+    """`n` distinct free ports: all sockets are held open together, so the kernel
+    cannot hand the same port out twice (one at a time it may, and did: Ray then
+    refuses to start because two of its components share a port)."""
+    socks = [socket.socket() for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
 
 
 def _ray_start(args: list[str], timeout: float = 90.0) -> subprocess.Popen:
@@ -178,17 +186,14 @@ def two_node_cluster():
     if not HAS_RAY:
         pytest.skip(NO_RAY)
     temp = tempfile.mkdtemp(prefix="marta-ray-")  # short: Ray's socket paths must stay < 108
-    port = _free_port()
+    flags = ["node-manager", "object-manager", "dashboard-agent-listen",
+             "dashboard-agent-grpc", "runtime-env-agent", "metrics-export"]  # fmt: skip
+    # two nodes on one machine, and the head's GCS, must not share any port
+    port, *ports = _free_ports(1 + 2 * len(flags))
 
-    def node_ports() -> list[str]:  # two nodes on one machine must not share any port
-        return [
-            f"--node-manager-port={_free_port()}",
-            f"--object-manager-port={_free_port()}",
-            f"--dashboard-agent-listen-port={_free_port()}",
-            f"--dashboard-agent-grpc-port={_free_port()}",
-            f"--runtime-env-agent-port={_free_port()}",
-            f"--metrics-export-port={_free_port()}",
-        ]
+    def node_ports(k: int) -> list[str]:
+        mine = ports[k * len(flags) : (k + 1) * len(flags)]
+        return [f"--{f}-port={q}" for f, q in zip(flags, mine, strict=True)]
 
     common = ["--node-ip-address=127.0.0.1", "--num-cpus=1", "--disable-usage-stats",
               "--object-store-memory=100000000"]  # fmt: skip
@@ -202,11 +207,11 @@ def two_node_cluster():
                     "--include-dashboard=false",
                     f"--temp-dir={temp}",
                     *common,
-                    *node_ports(),
+                    *node_ports(0),
                 ]
             )  # fmt: skip
         )
-        procs.append(_ray_start([f"--address=127.0.0.1:{port}", *common, *node_ports()]))
+        procs.append(_ray_start([f"--address=127.0.0.1:{port}", *common, *node_ports(1)]))
         yield f"127.0.0.1:{port}"
     finally:
         _stop(procs)
