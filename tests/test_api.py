@@ -11,6 +11,7 @@ import pytest
 
 import marta
 from marta.cli import main
+from marta.experiments import get_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -124,3 +125,16 @@ def test_learned_gains_end_in_the_gait_file_and_replay_to_the_training_score(tmp
     assert again.trials[0]["fitness"]["FF5"] == run.best["fitness"]
     with pytest.raises(marta.MartaInputError, match="learn: 'kp' is not learnable"):
         marta.train("ROBUST-B", tmp_path / "x", learn="kp", progress=False, say=None)
+
+    # Going on from that gait: the gains this run learns start from the gait's values
+    # (kp_pitch), not the experiment's; one it does not learn (waist_pitch_kp) is not taken.
+    marta.train("ROBUST-B", tmp_path / "on", optimizer="cma", population=2, generations=1,
+                trials=1, seconds=0.2, learn="kp_pitch,kd_roll", init_genome=gait,
+                backend="serial", progress=False, say=None)  # fmt: skip
+    on = json.loads((tmp_path / "on" / "config.json").read_text())
+    default = get_experiment("ROBUST-B").controller
+    assert on["optimizer_options"]["x0"] == [*best["genome"].values(), best["learned"]["kp_pitch"],
+                                             default.balance.kd_roll]  # fmt: skip
+    on_ctrl = on["experiment"]["controller"]
+    assert on_ctrl["balance"]["kp_pitch"] == best["learned"]["kp_pitch"]
+    assert on_ctrl["waist"]["gains"]["waist_pitch"][0] == default.waist.gain("waist_pitch")[0]

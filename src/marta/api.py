@@ -665,13 +665,15 @@ def train(
         seconds: Trial length [s].
         seed: Run seed, in [0, 2**63).
         gains: Waist gains (file or mapping), recorded in the run's experiment.
-        init_genome: Start from this genome (CMA-ES: the mean; GA: one member).
+        init_genome: Start from this genome (CMA-ES: the mean; GA: one member). A gait
+            (file, shipped name or `Gait`) also starts the gains it was learned with,
+            those of them that this run learns (`learn`), from its values.
         sigma0: CMA-ES initial step in bound-normalised units.
         options: Other optimizer options, e.g. ``{"crossover": "sbx", "mutation":
             "polynomial"}`` for the GA (see each optimizer's class); recorded in config.json.
         learn: Gains learned beside the genome (`marta.experiments.LEARNABLE` names, or
-            ``"balance"``, ``"all"``); they start from the experiment's values and end in
-            best.json's experiment.
+            ``"balance"``, ``"all"``); they start from the experiment's values (the
+            `init_genome` gait's, where it learned them) and end in best.json's experiment.
         backend: "serial", "process" or "ray" (does not change the result).
         workers: Workers (does not change the result).
         ray_address: An existing Ray cluster.
@@ -685,7 +687,9 @@ def train(
     from marta.runs import Run
 
     execution = Execution(backend, workers, ray_address)
-    options = {**dict(options or {}), **_init_options(optimizer, init_genome, sigma0)}
+    start = _start_gait(init_genome)
+    start_genome = init_genome if start is None else start.genome
+    options = {**dict(options or {}), **_init_options(optimizer, start_genome, sigma0)}
     cfg = resolve(
         experiment,
         preset=preset,
@@ -699,14 +703,29 @@ def train(
         gains=gains,
         optimizer_options=options,
         learn=learn,
+        start_learned=None if start is None else _learned_of(start),
     )
     run = Run.create(out, cfg, force=force, execution=execution.record())
     return _run_training(run, execution, progress, say or _quiet)
 
 
+def _start_gait(init_genome: Gait | str | os.PathLike[str] | Sequence[float] | None) -> Gait | None:
+    """The gait a run starts from, when `init_genome` names one (a file or a shipped name)."""
+    if isinstance(init_genome, Gait):
+        return init_genome
+    if isinstance(init_genome, str | os.PathLike):
+        return load_gait(init_genome)
+    return None
+
+
+def _learned_of(gait: Gait) -> dict[str, float]:
+    """The gains `gait` was learned with beside its genome (none for a plain genome)."""
+    return gait.experiment.learned_values() if gait.experiment.learn else {}
+
+
 def _init_options(
     optimizer: str,
-    init_genome: Gait | str | os.PathLike[str] | Sequence[float] | None,
+    init_genome: np.ndarray | Sequence[float] | None,
     sigma0: float | None,
 ) -> dict[str, Any]:
     """Optimizer options that start the search from a genome and/or set CMA-ES's step."""
@@ -716,13 +735,7 @@ def _init_options(
         raise MartaInputError("--sigma0 applies to --optimizer cma only")
     if init_genome is None:
         return {} if sigma0 is None else {"sigma0": float(sigma0)}
-    if isinstance(init_genome, Gait):
-        g = init_genome.genome
-    elif isinstance(init_genome, str | os.PathLike):
-        g = load_gait(init_genome).genome
-    else:
-        g = as_genome(init_genome)
-    x = [float(v) for v in g]
+    x = [float(v) for v in as_genome(init_genome)]
     if optimizer == "cma":
         return {"x0": x, "sigma0": float(sigma0) if sigma0 is not None else 0.05}
     return {"initial_population": [x]}

@@ -739,7 +739,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--seed", type=_seed, default=DEFAULT_SEED, help="run seed")
     s.add_argument("--gains", help="waist gains JSON, recorded in the run's experiment")
-    s.add_argument("--init-genome", help="start from this genome (CMA-ES: mean; GA: a member)")
+    s.add_argument(
+        "--init-genome",
+        help="start from this genome (CMA-ES: mean; GA: a member); a gait file also "
+        "starts the --learn gains it learned",
+    )
     s.add_argument(
         "--sigma0",
         type=_number(float, "--sigma0", 1e-4, 1.0),

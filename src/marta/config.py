@@ -330,6 +330,7 @@ def resolve(
     gains: str | os.PathLike[str] | Mapping[str, Any] | None = None,
     optimizer_options: Mapping[str, Any] | None = None,
     learn: str | Sequence[str] | None = None,
+    start_learned: Mapping[str, float] | None = None,
 ) -> TrainConfig:
     """Merge registry defaults, a preset and explicit values into one `TrainConfig`.
 
@@ -351,6 +352,10 @@ def resolve(
         learn: Gains to learn beside the genome (`experiments.LEARNABLE` names or groups,
             e.g. ``"balance"``); None keeps the experiment's `learn`. Nine-gene start
             genomes in `optimizer_options` are extended by the experiment's values.
+        start_learned: Values of learnable gains from the gait a run starts from
+            (`Experiment.learned_values`); those in `learn` replace the experiment's
+            values, so a run that goes on from a gait walks its genome with its gains.
+            The others are ignored.
 
     Raises:
         MartaInputError: an unknown name or a value out of range (named).
@@ -358,6 +363,8 @@ def resolve(
     exp, gains_file = resolve_experiment(experiment, gains)
     if learn is not None:
         exp = replace(exp, learn=parse_learn(learn))
+    if start_learned:
+        exp = exp.with_learned({k: v for k, v in start_learned.items() if k in exp.learn})
     if preset is None:
         p = Preset()
     elif preset in PRESETS:
