@@ -687,8 +687,7 @@ def train(
     from marta.runs import Run
 
     execution = Execution(backend, workers, ray_address)
-    start = _start_gait(init_genome)
-    start_genome = init_genome if start is None else start.genome
+    start_genome, start = _start(init_genome)
     options = {**dict(options or {}), **_init_options(optimizer, start_genome, sigma0)}
     cfg = resolve(
         experiment,
@@ -709,13 +708,19 @@ def train(
     return _run_training(run, execution, progress, say or _quiet)
 
 
-def _start_gait(init_genome: Gait | str | os.PathLike[str] | Sequence[float] | None) -> Gait | None:
-    """The gait a run starts from, when `init_genome` names one (a file or a shipped name)."""
-    if isinstance(init_genome, Gait):
-        return init_genome
+def _start(
+    init_genome: Gait | str | os.PathLike[str] | Sequence[float] | None,
+) -> tuple[np.ndarray | None, Gait | None]:
+    """The genome a run starts from, and its gait when `init_genome` names one."""
+    from marta.control.tfs import as_genome
+
+    if init_genome is None:
+        return None, None
     if isinstance(init_genome, str | os.PathLike):
-        return load_gait(init_genome)
-    return None
+        init_genome = load_gait(init_genome)
+    if isinstance(init_genome, Gait):
+        return init_genome.genome, init_genome
+    return as_genome(init_genome), None
 
 
 def _learned_of(gait: Gait) -> dict[str, float]:
@@ -725,17 +730,15 @@ def _learned_of(gait: Gait) -> dict[str, float]:
 
 def _init_options(
     optimizer: str,
-    init_genome: np.ndarray | Sequence[float] | None,
+    init_genome: np.ndarray | None,
     sigma0: float | None,
 ) -> dict[str, Any]:
     """Optimizer options that start the search from a genome and/or set CMA-ES's step."""
-    from marta.control.tfs import as_genome
-
     if sigma0 is not None and optimizer != "cma":
         raise MartaInputError("--sigma0 applies to --optimizer cma only")
     if init_genome is None:
         return {} if sigma0 is None else {"sigma0": float(sigma0)}
-    x = [float(v) for v in as_genome(init_genome)]
+    x = [float(v) for v in init_genome]
     if optimizer == "cma":
         return {"x0": x, "sigma0": float(sigma0) if sigma0 is not None else 0.05}
     return {"initial_population": [x]}

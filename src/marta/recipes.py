@@ -1012,9 +1012,7 @@ def _walk_bar(
     out: Path,
     trials: int,
     settings: tuple[int, tuple[int, ...]],
-    execution: Any,
-    progress: bool,
-    say: Say,
+    walk: _Walk,
     label: str = "",
 ) -> dict[str, Any]:
     """The bar's items walked by the last of `outcomes`' picks into ``out`` (a folder).
@@ -1035,11 +1033,11 @@ def _walk_bar(
         out_dir=out,
         trials=trials,
         seed=settings[0],
-        workers=execution.workers,
-        progress=progress,
+        workers=walk.execution.workers,
+        progress=walk.progress,
         bump_layouts=settings[1],
     )
-    say(f"{label}{res.summary()}")
+    walk.say(f"{label}{res.summary()}")
     doc = {**res.to_dict(), "wall_seconds": res.wall_s}
     atomic_write_json(done, doc)
     return doc
@@ -1058,13 +1056,7 @@ def polish_settings(seed: int, index: int) -> tuple[int, tuple[int, ...]]:
 
 
 def _polish(
-    recipe: Recipe,
-    seed: int,
-    outcomes: list[StageOutcome],
-    root: Path,
-    execution: Any,
-    progress: bool,
-    say: Say,
+    recipe: Recipe, seed: int, outcomes: list[StageOutcome], root: Path, walk: _Walk
 ) -> dict[str, Any]:
     """Walk the last outcome's pick with each combination of `Stage.polish`'s multipliers.
 
@@ -1084,7 +1076,7 @@ def _polish(
         c for c in itertools.product(*(st.polish[n] for n in names)) if set(c) != {1.0}
     ]
     pseed, layouts = polish_settings(seed, o.index)
-    say(
+    walk.say(
         f"stage {o.index + 1} ({o.name}): polishing {', '.join(names)} of its pick, "
         f"{len(combos)} combinations through the bar's items, {st.polish_trials} trials each "
         f"(seed {pseed}, bump layouts {', '.join(map(str, layouts))})"
@@ -1096,7 +1088,7 @@ def _polish(
         label = ", ".join(f"{n} x{m:g}" for n, m in zip(names, combo, strict=True)) + ": "
         doc = _walk_bar(recipe, seed, [*outcomes[:-1], cand], root,
                         o.path / POLISH_DIR / f"v{v:02d}", st.polish_trials,
-                        (pseed, layouts), execution, progress, say, label)  # fmt: skip
+                        (pseed, layouts), walk, label)  # fmt: skip
         weakest, items, margin = polish_score(doc)
         rows.append({"multipliers": dict(zip(names, combo, strict=True)), "values": values,
                      "items_passed": items, "passed": doc["passed"], "weakest": weakest,
@@ -1112,7 +1104,7 @@ def _polish(
         "chosen": chosen,
         "wall_seconds": sum(r["wall_seconds"] for r in rows),
     }
-    say(f"stage {o.index + 1} ({o.name}): polish chose {rows[chosen]['multipliers']}")
+    walk.say(f"stage {o.index + 1} ({o.name}): polish chose {rows[chosen]['multipliers']}")
     atomic_write_json(o.path / POLISH, polish)
     return polish
 
@@ -1184,9 +1176,7 @@ def _gate(
     seed: int,
     outcomes: list[StageOutcome],
     root: Path,
-    execution: Any,
-    progress: bool,
-    say: Say,
+    walk: _Walk,
     carried: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
     """Walk the last outcome's candidates through the gate, or read the gate it already had.
@@ -1206,7 +1196,7 @@ def _gate(
     n = max(1, min(st.gate_top, len(ranking)))
     gate_seed, layouts = gate_settings(seed)
     which = f"its {n} best re-tested candidates in turn" if n > 1 else "its pick"
-    say(
+    walk.say(
         f"stage {o.index + 1} ({o.name}): the gate for {which}, {recipe.gate_trials} trials "
         f"per bar item (seed {gate_seed}, bump layouts {', '.join(map(str, layouts))}; not "
         "the bar's)"
@@ -1217,7 +1207,7 @@ def _gate(
         label = f"candidate {r + 1}/{n}: " if n > 1 else ""
         doc = _walk_bar(recipe, seed, [*outcomes[:-1], cand], root,
                         o.path / GATE_DIR / f"c{r:02d}", recipe.gate_trials,
-                        (gate_seed, layouts), execution, progress, say, label)  # fmt: skip
+                        (gate_seed, layouts), walk, label)  # fmt: skip
         docs.append(doc)
         if doc["passed"]:
             break
@@ -1240,7 +1230,7 @@ def _gate(
         ],
     }
     if n > 1:
-        say(f"stage {o.index + 1} ({o.name}): the gate chose candidate {best + 1} of {n}")
+        walk.say(f"stage {o.index + 1} ({o.name}): the gate chose candidate {best + 1} of {n}")
     atomic_write_json(o.path / GATE, gate)
     return gate
 
@@ -1328,8 +1318,7 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
             if not _stage_done(st, path):
                 if walk is None:
                     break
-                _train_stage(recipe, i, st, attempt, seed, pick, path, walk.execution,
-                             walk.progress, walk.say, carried)  # fmt: skip
+                _train_stage(recipe, i, st, attempt, seed, pick, path, walk, carried)
             attempts.append(_outcome(i, st, path, carried))
             if st.accepts(attempts[-1]):
                 break
@@ -1344,8 +1333,7 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
         outcomes.append(_merge_attempts(attempts))
         if st.polish:
             if walk is not None:
-                polish = _polish(recipe, seed, outcomes, root, walk.execution, walk.progress,
-                                 walk.say)  # fmt: skip
+                polish = _polish(recipe, seed, outcomes, root, walk)
             elif (outcomes[-1].path / POLISH).is_file():
                 polish = read_json_object(outcomes[-1].path / POLISH)
             else:
@@ -1353,8 +1341,7 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
             outcomes[-1] = _polished(outcomes[-1], polish)
         if st.gate:
             if walk is not None:
-                gate = _gate(recipe, seed, outcomes, root, walk.execution, walk.progress,
-                             walk.say, carried)  # fmt: skip
+                gate = _gate(recipe, seed, outcomes, root, walk, carried)
             elif (outcomes[-1].path / GATE).is_file():
                 gate = read_json_object(outcomes[-1].path / GATE)
             else:
@@ -1398,14 +1385,14 @@ def _train_stage(
     seed: int,
     pick: list[float] | None,
     path: Path,
-    execution: Any,
-    progress: bool,
-    say: Say,
+    walk: _Walk,
     learned: Mapping[str, float] | None = None,
 ) -> None:
     """Train (or resume) one attempt of a stage, then re-test its fittest genomes."""
     from marta.api import _run_training
     from marta.runs import Run
+
+    execution, say = walk.execution, walk.say
 
     again = f", restart {attempt}" if attempt else ""
     say(f"stage {i + 1}/{len(recipe.stages)}: {st.name}{again} ({st.description})")
@@ -1441,7 +1428,7 @@ def _train_stage(
         atomic_write_json(path / SCAN, scan)
     try:
         if not run.done:
-            _run_training(run, execution, progress, say)
+            _run_training(run, execution, walk.progress, say)
         else:
             run._status("complete", len(run.history) - 1)
     finally:
