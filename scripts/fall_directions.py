@@ -1,7 +1,7 @@
 """Which way a gait falls on 5 mm bumps: the trunk's roll and pitch as it falls.
 
-Walks ``--trials`` 20 s trials on each bump layout of ``--layouts`` (the trials of
-``marta.walk(gait, trials=N, seed=S, scene=...)``, the same seeds and strata) and, for each
+Walks ``--trials`` 20 s trials on each bump layout of ``--layouts``
+(``marta.walk(gait, trials=N, seed=S, scene=..., log="all")``) and, for each
 fall, records the chest IMU's roll and pitch at the fall [deg] and the feet's mean forward
 speed over the last second [m/s]; a fall is "back" or "forward" when |pitch| > |roll|,
 else "roll+" or "roll-".
@@ -22,8 +22,6 @@ import numpy as np
 import marta
 from marta import scenes
 from marta.atomic import atomic_write_json
-from marta.rollout import run_trial, trial_seed, trial_stratum
-from marta.sim import Simulator
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -40,7 +38,6 @@ def main() -> None:
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     g = marta.load_gait(a.gait)
-    exp = g.experiment
     out = Path(a.out)
     folder = out.with_suffix("")
     folder.mkdir(parents=True, exist_ok=True)
@@ -48,13 +45,12 @@ def main() -> None:
     for layout in parse_layouts(a.layouts):
         scene = folder / f"b{layout}.xml"
         scenes.write_scene(scenes.bumps(5.0, layout), scene)
-        sim = Simulator(exp.sim_config(0.0), scene)
-        for i in range(a.trials):
-            r = run_trial(exp, g.genome, trial_seed(a.seed, 0, i), 20.0, sim=sim, log=True,
-                          stratum=trial_stratum(a.seed, 0, i, a.trials))  # fmt: skip
-            if not r.fell:
+        res = marta.walk(g, trials=a.trials, seconds=20.0, seed=a.seed, scene=scene, log="all",
+                         say=None)  # fmt: skip
+        assert res.logs is not None
+        for i, (r, log) in enumerate(zip(res.trials, res.logs, strict=True)):
+            if not r["fell"]:
                 continue
-            log = r.require_log()
             t, rpy, feet = log["t"], log["trunk_rpy"], log["foot_pos"]
             k = int(np.searchsorted(t, t[-1] - 1.0))
             vx = float((feet[-1, :, 0].mean() - feet[k, :, 0].mean()) / max(t[-1] - t[k], 1e-9))
@@ -63,10 +59,10 @@ def main() -> None:
                 kind = "back" if pitch < 0 else "forward"
             else:
                 kind = "roll+" if roll > 0 else "roll-"
-            rows.append({"layout": layout, "trial": i, "time_s": r.time_s, "dx_m": r.dx_m,
-                         "dy_m": r.dy_m, "roll_deg": roll, "pitch_deg": pitch,
+            rows.append({"layout": layout, "trial": i, "time_s": r["time_s"], "dx_m": r["dx_m"],
+                         "dy_m": r["dy_m"], "roll_deg": roll, "pitch_deg": pitch,
                          "feet_vx_last_1s": vx, "kind": kind})  # fmt: skip
-            print(f"layout {layout} trial {i}: fell at {r.time_s:.1f} s, {kind} "
+            print(f"layout {layout} trial {i}: fell at {r['time_s']:.1f} s, {kind} "
                   f"(roll {roll:+.0f}, pitch {pitch:+.0f} deg; feet {vx:+.2f} m/s)")  # fmt: skip
     n = len(parse_layouts(a.layouts)) * a.trials
     kinds = Counter(r["kind"] for r in rows)

@@ -47,6 +47,18 @@ def test_walk_matches_the_cli(capsys):
     assert json.loads(capsys.readouterr().out) == json.loads(json.dumps(res.to_dict()))
 
 
+def test_walk_keeps_every_trials_log_when_asked():
+    every = marta.walk(trials=2, seconds=0.5, seed=5, log="all", say=None)
+    first = marta.walk(trials=2, seconds=0.5, seed=5, log=True, say=None)
+    assert every.logs is not None and len(every.logs) == 2 and first.logs is None
+    assert every.log is every.logs[0]
+    np.testing.assert_array_equal(every.logs[0]["qpos"], first.log["qpos"])
+    assert not np.array_equal(every.logs[1]["qpos"], every.logs[0]["qpos"])  # trial 2's own
+    assert every.logs[1]["t"][-1] == pytest.approx(every.trials[1]["time_s"])
+    with pytest.raises(marta.MartaInputError, match="log = 'some'; allowed"):
+        marta.walk(trials=1, seconds=0.5, log="some", say=None)  # type: ignore[arg-type]
+
+
 GAINS = {"gains": {"waist_pitch": [1.7, 0.3, 0.02], "waist_roll": [0.4, 0.01, 0.03]}}
 
 

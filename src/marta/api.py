@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -145,6 +145,7 @@ class WalkResult:
         conditions: Disturbances of the trials (push), recorded as given.
         video: The video written, if any.
         log: The first trial's time series, when asked for.
+        logs: Every trial's time series, in order, when asked for (``log="all"``).
     """
 
     experiment: str
@@ -156,6 +157,7 @@ class WalkResult:
     conditions: dict[str, Any] = field(default_factory=dict)
     video: str | None = None
     log: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    logs: list[dict[str, np.ndarray]] | None = field(default=None, repr=False)
 
     @property
     def trials_up(self) -> int:
@@ -225,7 +227,7 @@ def walk(
     latency_ms: float = 0.0,
     replay: bool = False,
     video: str | os.PathLike[str] | None = None,
-    log: bool = False,
+    log: bool | Literal["all"] = False,
     say: Say | None = _stderr,
 ) -> WalkResult:
     """Walk a gait for seeded, perturbed trials.
@@ -247,7 +249,8 @@ def walk(
             length from the file); `seed`, `trials` and `seconds` are then ignored.
         video: Write an MP4 of the first trial here (needs offscreen OpenGL), and its log
             as the `.npz` beside it.
-        log: Keep the first trial's time series in `WalkResult.log`.
+        log: Keep the first trial's time series in `WalkResult.log`; ``"all"``: every
+            trial's too, in `WalkResult.logs` (e.g. to study how each fall happens).
         say: Where the per-trial lines go (None: nowhere).
 
     Raises:
@@ -274,12 +277,14 @@ def walk(
         raise MartaInputError(f"latency = {latency_ms!r} ms must be a number")
     if not 0.0 <= latency_ms <= 500.0:
         raise MartaInputError(f"latency = {latency_ms} ms is outside [0, 500]")
+    if not (isinstance(log, bool) or log == "all"):
+        raise MartaInputError(f"log = {log!r}; allowed: False, True, 'all'")
     conditions = _conditions(scene, latency_ms, push)
     video_path, log_path = _video_paths(video)
     sim = Simulator(exp.sim_config(latency_ms / 1000.0), scene or SCENE_XML)
     results = []
-    first_log = None
-    want_log = log or video_path is not None
+    logs: list[dict[str, np.ndarray]] = []
+    want_log = bool(log) or video_path is not None
     for i in range(trials):
         r = run_trial(
             exp,
@@ -287,12 +292,12 @@ def walk(
             trial_seed(run_seed, genome_id, i),
             seconds,
             sim=sim,
-            log=(i == 0 and want_log),
+            log=(log == "all" or (i == 0 and want_log)),
             push=None if push is None else push.as_tuple(),
             stratum=trial_stratum(run_seed, genome_id, i, trials),
         )
         if r.log is not None:
-            first_log = r.log
+            logs.append(r.log)
         results.append(r)
         say(
             f"trial {i + 1}/{trials}: dx {r.dx_m:+.2f} m, dy {r.dy_m:+.2f} m, "
@@ -311,8 +316,10 @@ def walk(
         mean=aggregate_trials(rows),
         overrides=overrides,
         conditions=conditions,
-        log=first_log if log else None,
+        log=logs[0] if log else None,
+        logs=logs if log == "all" else None,
     )
+    first_log = logs[0] if logs else None
     if video_path is not None and log_path is not None and first_log is not None:
         from marta.reporting.video import render_trial_video
         from marta.rollout import save_log
