@@ -384,7 +384,8 @@ class _FakeBar:
     def __init__(self, passing: set[float]):
         self.passing, self.calls = passing, []
 
-    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts):
+    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts,
+                 stop_below=None):  # fmt: skip
         from marta.robustness import BarResult
 
         self.calls.append((float(gait.genome[0]), seed, bump_layouts))
@@ -491,16 +492,22 @@ class _KdBar:
 
     def __init__(self):
         self.calls: list[tuple[float, int]] = []
+        self.stops: list[float | None] = []
 
-    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts):
-        from marta.robustness import BarResult
+    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts,
+                 stop_below=None):  # fmt: skip
+        from marta.robustness import SURVIVAL_BAR, BarResult
 
         kd = gait.experiment.controller.balance.kd_roll
         self.calls.append((kd, seed))
+        self.stops.append(stop_below)
         ok = abs(kd - 2.0 * self.calls[0][0]) < 1e-12
-        items = [{"item": "bumps", "survival": 1.0 if ok else 0.5, "passed": ok,
-                  "per_variant": {}}]  # fmt: skip
-        return BarResult(items, ok, {"seed": seed, "trials": trials}, Path(out_dir))
+        survival = 1.0 if ok else 0.5
+        settings = {"seed": seed, "trials": trials}
+        if stop_below is not None and min(1.0, survival / SURVIVAL_BAR) < stop_below:
+            return BarResult([], False, settings, Path(out_dir), stopped_below=stop_below)
+        items = [{"item": "bumps", "survival": survival, "passed": ok, "per_variant": {}}]
+        return BarResult(items, ok, settings, Path(out_dir))
 
 
 #: TINY with a walk stage that learns the balance gains, re-tests two and polishes kd_roll.
@@ -521,8 +528,13 @@ def test_polish_walks_each_multiplier_and_hands_the_best_gains_to_the_gate(tmp_p
     pseed, gseed = polish_settings(6, 1)[0], gate_settings(6)[0]
     # Three combinations on the polish's trials (unchanged first), then the gate on its own.
     assert fake.calls == [(base, pseed), (2 * base, pseed), (3 * base, pseed), (2 * base, gseed)]
+    # Each walk after the first may stop below the best weakest margin so far; the third's
+    # bumps (0.5 / 0.9) is below the second's (capped at 1), so it stops, and is not chosen.
+    assert fake.stops == [None, pytest.approx(0.5 / 0.9), 1.0, None]
     polish = json.loads((root / "stages/02-walk" / POLISH).read_text())
     assert polish["chosen"] == 1 and polish["trials"] == 2
+    assert [bool(c.get("pruned")) for c in polish["combinations"]] == [False, False, True]
+    assert polish["combinations"][2]["weakest_below"] == 1.0
     assert [c["multipliers"]["kd_roll"] for c in polish["combinations"]] == [1.0, 2.0, 3.0]
     assert res.stages[1].polish == {"kd_roll": 2.0} and res.stages[1].gate["passed"]
     best = json.loads((root / "best.json").read_text())
@@ -543,7 +555,9 @@ def test_polish_walks_each_multiplier_and_hands_the_best_gains_to_the_gate(tmp_p
     n = len(fake.calls)
     again = resume_recipe(root, backend="serial", progress=False, say=_quiet)
     assert fake.calls[n:] == [(3 * base, pseed), (2 * base, gseed)] and again.best == res.best
-    assert "polished: 3 gain combinations" in (root / "report.html").read_text()
+    assert fake.stops[n:] == [1.0, None]  # the resumed polish knows the best walked so far
+    page = (root / "report.html").read_text()
+    assert "polished: 3 gain combinations on the bar&#x27;s items, 1 stopped once" in page
 
 
 def test_polish_ranks_the_weakest_item_first_not_items_passed():

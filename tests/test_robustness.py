@@ -200,6 +200,29 @@ def test_off_bar_problem_names_the_bars_seed_and_layouts():
     assert off_bar_problem(4242, [BUMP_LAYOUT_SEED]) is not None
 
 
+@pytest.mark.slow
+def test_bar_stops_only_when_an_item_is_certainly_below_stop_below(tmp_path):
+    def bar(name: str, workers: int, stop_below: float | None) -> robustness.BarResult:
+        return robustness.check_bar(
+            None, out_dir=tmp_path / name, trials=1, seconds=8.5, workers=workers,
+            progress=False, stop_below=stop_below,
+        )  # fmt: skip
+
+    full = bar("full", 2, None)
+    weakest = min([1.0, *(robustness.item_margin(i) for i in full.items)])
+    # At the weakest margin itself it cannot stop (the bound is exact once all is walked),
+    # and the walk is the same walk.
+    same = bar("same", 1, weakest)
+    assert same.stopped_below is None and same.items == full.items
+    # Just above it, it must stop, serially or on the pool, and says so without items.
+    for workers in (1, 2):
+        cut = bar(f"cut{workers}", workers, weakest + 1e-9)
+        assert cut.stopped_below == weakest + 1e-9 and cut.items == [] and not cut.passed
+        doc = json.loads((tmp_path / f"cut{workers}" / "bar.json").read_text())
+        assert doc["stopped_below"] == weakest + 1e-9 and doc["items"] == []
+        assert "stopped" in cut.summary()
+
+
 @pytest.mark.parametrize(
     "layouts", [(-1,), (robustness.BUMP_LAYOUT_SEED + 1,), (True,), (1.5,), (), (701, 701)]
 )

@@ -1014,12 +1014,13 @@ def _walk_bar(
     settings: tuple[int, tuple[int, ...]],
     walk: _Walk,
     label: str = "",
+    stop_below: float | None = None,
 ) -> dict[str, Any]:
     """The bar's items walked by the last of `outcomes`' picks into ``out`` (a folder).
 
     ``out.json`` beside it keeps the result (bar.json's form plus ``wall_seconds``) as soon
     as it is walked, and is read back instead of walking again: a gate's candidate or a
-    polish's combination, resumed.
+    polish's combination, resumed. `stop_below`: `check_bar`'s.
     """
     from marta.gait import gait_from_dict
     from marta.robustness import check_bar
@@ -1036,6 +1037,7 @@ def _walk_bar(
         workers=walk.execution.workers,
         progress=walk.progress,
         bump_layouts=settings[1],
+        **({"stop_below": stop_below} if stop_below is not None else {}),
     )
     walk.say(f"{label}{res.summary()}")
     doc = {**res.to_dict(), "wall_seconds": res.wall_s}
@@ -1065,6 +1067,13 @@ def _polish(
     mean margins (`polish_score`) and wall time, and `chosen`, the best by `polish_score`
     (the first, the unchanged gains, on a tie). Each combination's result is kept as it finishes
     (``polish/vNN.json``), so a resumed polish walks only the rest.
+
+    A combination's walk stops as soon as one of its items is certainly weaker than the
+    best walked combination's weakest (`check_bar`'s `stop_below`): it cannot be chosen,
+    so the choice is the same as with every combination walked to the end. Its row says
+    ``pruned``. Seed 3's polish, where the unchanged gains' flat floor (0.72 of 7 m) was
+    the best weakest item and every other combination walked it shorter, spent 6.2 of its
+    7.1 minutes on such walks (RESULTS §21).
     """
     o = outcomes[-1]
     if (o.path / POLISH).is_file():
@@ -1081,21 +1090,28 @@ def _polish(
         f"{len(combos)} combinations through the bar's items, {st.polish_trials} trials each "
         f"(seed {pseed}, bump layouts {', '.join(map(str, layouts))})"
     )
-    rows = []
+    rows: list[dict[str, Any]] = []
+    best: float | None = None  # the walked combinations' best weakest margin
     for v, combo in enumerate(combos):
         values = {n: o.learned[n] * m for n, m in zip(names, combo, strict=True)}
         cand = replace(o, learned={**o.learned, **values})
-        label = ", ".join(f"{n} x{m:g}" for n, m in zip(names, combo, strict=True)) + ": "
+        multipliers = dict(zip(names, combo, strict=True))
+        label = ", ".join(f"{n} x{m:g}" for n, m in multipliers.items()) + ": "
         doc = _walk_bar(recipe, seed, [*outcomes[:-1], cand], root,
                         o.path / POLISH_DIR / f"v{v:02d}", st.polish_trials,
-                        (pseed, layouts), walk, label)  # fmt: skip
-        weakest, items, margin = polish_score(doc)
-        rows.append({"multipliers": dict(zip(names, combo, strict=True)), "values": values,
-                     "items_passed": items, "passed": doc["passed"], "weakest": weakest,
-                     "mean_margin": margin,
-                     "wall_seconds": float(doc["wall_seconds"])})  # fmt: skip
+                        (pseed, layouts), walk, label, stop_below=best)  # fmt: skip
+        row: dict[str, Any] = {"multipliers": multipliers, "values": values}
+        if doc.get("stopped_below") is not None:
+            row |= {"pruned": True, "weakest_below": doc["stopped_below"]}
+        else:
+            weakest, items, margin = polish_score(doc)
+            row |= {"items_passed": items, "passed": doc["passed"], "weakest": weakest,
+                    "mean_margin": margin}  # fmt: skip
+            best = weakest if best is None else max(best, weakest)
+        rows.append(row | {"wall_seconds": float(doc["wall_seconds"])})
     key = ("weakest", "items_passed", "mean_margin")
-    chosen = max(range(len(rows)), key=lambda v: (*(rows[v][k] for k in key), -v))
+    walked = [v for v, r in enumerate(rows) if not r.get("pruned")]
+    chosen = max(walked, key=lambda v: (*(rows[v][k] for k in key), -v))
     polish = {
         "seed": pseed,
         "bump_layouts": list(layouts),
@@ -1124,15 +1140,9 @@ def polish_score(doc: Mapping[str, Any]) -> tuple[float, int, float]:
     harden pick walked the flat floor's 7.00 m unchanged and 6.96-6.98 m with kd_roll
     doubled, whose bumps rose from 60 % to 73-80 % (RESULTS §20).
     """
-    from marta.robustness import BAR_FLAT_DX_M, SURVIVAL_BAR
+    from marta.robustness import item_margin
 
-    weakest = 1.0
-    for item in doc["items"]:
-        if "survival" in item:
-            m = float(item["survival"] or 0.0) / SURVIVAL_BAR
-        else:
-            m = min(item["trials_up"] / item["trials"], item["mean_dx_m"] / BAR_FLAT_DX_M)
-        weakest = min(weakest, m)
+    weakest = min([1.0, *(item_margin(i) for i in doc["items"])])
     return (weakest, *gate_score(doc))
 
 

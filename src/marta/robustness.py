@@ -367,17 +367,30 @@ class _Runner:
         if self.pool is not None:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
-    def batch(self, cells: Sequence[Cell]) -> None:
-        """Run every cell not run yet (longest first, so that the pool stays busy)."""
+    def batch(
+        self,
+        cells: Sequence[Cell],
+        stop: Callable[[Mapping[CellKey, dict[str, Any]]], bool] | None = None,
+    ) -> bool:
+        """Run every cell not run yet (longest first, so that the pool stays busy).
+
+        `stop`, if given, is asked after each cell with the results so far; once it says
+        yes the cells not started are dropped (those running finish) and the cells without
+        a result keep ``result`` None. Returns whether it stopped.
+        """
         todo: dict[CellKey, Cell] = {}
         for c in cells:
             if c.key not in self.done:
                 todo.setdefault(c.key, c)
         order = sorted(todo.values(), key=lambda c: -c.seconds)
+        stopped = False
         if self.workers <= 1 or len(order) <= 1:
             for c in order:
                 self.done[c.key] = _run_cell(self.make_task(c))
                 self.bar.update(1)
+                if stop is not None and stop(self.done):
+                    stopped = True
+                    break
         elif order:
             if self.pool is None:
                 # spawn, not fork: MuJoCo and OpenGL state must not be copied into workers.
@@ -389,10 +402,16 @@ class _Runner:
             while pending:
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in finished:
-                    self.done[futures[f]] = f.result()
-                    self.bar.update(1)
+                    if not f.cancelled():
+                        self.done[futures[f]] = f.result()
+                        self.bar.update(1)
+                if not stopped and stop is not None and stop(self.done):
+                    stopped = True
+                    for f in pending:
+                        f.cancel()  # the running ones cannot be, and are waited for
         for c in cells:
-            c.result = self.done[c.key]
+            c.result = self.done.get(c.key)
+        return stopped
 
 
 # ------------------------------------------------------------------ result
@@ -696,6 +715,8 @@ class BarResult:
         settings: Trials, trial length and seed.
         out_dir: Where bar.json and the scenes were written.
         wall_s: Wall time [s].
+        stopped_below: Set when the walk was stopped (`check_bar`'s `stop_below`): its
+            weakest item's margin is certainly below this, and `items` is empty.
     """
 
     items: list[dict[str, Any]]
@@ -703,6 +724,7 @@ class BarResult:
     settings: dict[str, Any]
     out_dir: Path
     wall_s: float = 0.0
+    stopped_below: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The content of bar.json."""
@@ -712,10 +734,13 @@ class BarResult:
             "items_passed": sum(bool(i["passed"]) for i in self.items),
             "items": self.items,
             "settings": self.settings,
+            **({"stopped_below": self.stopped_below} if self.stopped_below is not None else {}),
         }
 
     def summary(self) -> str:
         """One line per item, for the terminal."""
+        if self.stopped_below is not None:
+            return f"bar: stopped, an item's margin is below {self.stopped_below:.3f}"
         lines = []
         for i in self.items:
             mark = "pass" if i["passed"] else "FAIL"
@@ -744,6 +769,7 @@ def check_bar(
     workers: int | None = None,
     progress: bool = True,
     bump_layouts: Sequence[int] = (BUMP_LAYOUT_SEED,),
+    stop_below: float | None = None,
 ) -> BarResult:
     """Walk a gait through the acceptance bar only: `ACCEPTANCE`'s cells and the flat floor.
 
@@ -765,6 +791,11 @@ def check_bar(
         bump_layouts: Seeds of the bumps item's layouts, its survival pooled over them: the
             bar's (`BUMP_LAYOUT_SEED`), or (for a check of the same shape off the bar, such
             as a recipe's gate) layouts below it, with a `seed` other than `DEFAULT_SEED`.
+        stop_below: Stop as soon as the walked cells prove that the weakest item's
+            `item_margin` is below this (for a search that only wants the gait if it beats
+            one it has: a recipe's polish); the result then has no items and
+            ``stopped_below`` set. Whether it stops depends on the trials only, never on
+            the worker count; how many cells it walked first does.
 
     Raises:
         MartaInputError: bad input, found before any trial runs.
@@ -819,9 +850,31 @@ def check_bar(
             if c.trial.scene is not None and path is not None and not path.exists():
                 write_scene(c.trial.scene[1](), path)
     cells = [c for cs in grid.values() for c in cs] + [flat]
+    stop = None
+    if stop_below is not None:
+        threshold = float(stop_below)
+
+        def stop(done: Mapping[CellKey, dict[str, Any]]) -> bool:
+            return _weakest_bound(grid, flat, trials, done) < threshold
+
     bar = progress_bar(len(cells), desc="bar", unit="cell", quiet=not progress)
     with bar, _Runner(min(workers, len(cells)), lambda c: _task(c, g, trials, seed, out), bar) as r:
-        r.batch(cells)
+        stopped = r.batch(cells, stop)
+    settings = {
+        "trials": trials,
+        "seconds": seconds,
+        "flat_seconds": BAR_FLAT_SECONDS,
+        "seed": seed,
+        "bump_layouts": layouts,
+        "survival_bar": SURVIVAL_BAR,
+        "gait": {"label": g.label, "source": g.source, "genome": [float(x) for x in g.genome]},
+    }
+    if stopped:
+        # No items: which cells had finished depends on the workers' timing.
+        res = BarResult([], False, settings, out, stopped_below=threshold)
+        atomic_write_json(out / "bar.json", res.to_dict())
+        res.wall_s = time.perf_counter() - t0
+        return res
     items = _acceptance(grid)
     assert flat.result is not None
     rows = flat.result["trials"]
@@ -842,20 +895,54 @@ def check_bar(
     res = BarResult(
         items=items,
         passed=all(bool(i["passed"]) for i in items),
-        settings={
-            "trials": trials,
-            "seconds": seconds,
-            "flat_seconds": BAR_FLAT_SECONDS,
-            "seed": seed,
-            "bump_layouts": layouts,
-            "survival_bar": SURVIVAL_BAR,
-            "gait": {"label": g.label, "source": g.source, "genome": [float(x) for x in g.genome]},
-        },
+        settings=settings,
         out_dir=out,
     )
     atomic_write_json(out / "bar.json", res.to_dict())
     res.wall_s = time.perf_counter() - t0
     return res
+
+
+def item_margin(item: Mapping[str, Any]) -> float:
+    """How near a bar item is to its threshold: 1 at it, above 1 beyond it.
+
+    A survival item's worst variant's survival over `SURVIVAL_BAR`; the flat floor's the
+    lesser of its fraction of trials up and its distance over `BAR_FLAT_DX_M`.
+    """
+    if "survival" in item:
+        return float(item["survival"] or 0.0) / SURVIVAL_BAR
+    return min(item["trials_up"] / item["trials"], item["mean_dx_m"] / BAR_FLAT_DX_M)
+
+
+def _weakest_bound(
+    grid: Mapping[str, list[Cell]],
+    flat: Cell,
+    trials: int,
+    done: Mapping[CellKey, dict[str, Any]],
+) -> float:
+    """An upper bound of the bar's weakest `item_margin` (at most 1) from the cells `done`.
+
+    A survival item's worst variant pools its cells' trials, so each variant can at best
+    keep up every trial not walked yet; the flat floor bounds nothing until it is walked.
+    Exact once every cell is done.
+    """
+    bound = 1.0
+    for a in ACCEPTANCE:
+        cells = grid.get(a.factor, [])
+        for v in a.variants or FACTORS[a.factor].variants:
+            mine = [c for c in cells if c.variant == v]
+            up = sum(
+                sum(not t["fell"] for t in done[c.key]["trials"]) if c.key in done else trials
+                for c in mine
+            )
+            if mine:
+                bound = min(bound, up / (trials * len(mine)) / SURVIVAL_BAR)
+    if flat.key in done:
+        rows = done[flat.key]["trials"]
+        up = sum(not t["fell"] for t in rows)
+        dx = sum(t["dx_m"] for t in rows) / len(rows)
+        bound = min(bound, item_margin({"trials_up": up, "trials": len(rows), "mean_dx_m": dx}))
+    return bound
 
 
 def _bisect(

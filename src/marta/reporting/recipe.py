@@ -214,7 +214,9 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             row = pol["combinations"][pol["chosen"]]
             mult = ", ".join(f"{k} ×{v:g}" for k, v in row["multipliers"].items())
             n, mins = len(pol["combinations"]), pol["wall_seconds"] / 60
-            what += f" (polished: {n} gain combinations on the bar's items, {mins:.1f} min; "
+            pruned = sum(bool(c.get("pruned")) for c in pol["combinations"])
+            cut = f", {pruned} stopped once an item fell below the best's weakest" if pruned else ""
+            what += f" (polished: {n} gain combinations on the bar's items{cut}, {mins:.1f} min; "
             what += f"kept {mult})"
         total_ev += ev
         # The gate may have chosen another of the re-test's candidates (Stage.gate_top).
