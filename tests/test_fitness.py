@@ -120,3 +120,32 @@ def test_ff7_caps_speed_at_the_bar_need_and_charges_a_fall_a_whole_trial():
     assert ff7(ep(0.0, t=20.0, duration=20.0)) > ff7(ep(1.0, t=8.0, fell=True, duration=20.0))
     assert ff7(ep(3.0, t=20.0, duration=20.0)) > 10 * ff7(ep(0.0, t=20.0, duration=20.0))
     assert FITNESS["FF7"] is ff7
+
+
+def test_ff8_asks_for_speed_on_the_flat_floor_only():
+    from dataclasses import replace
+
+    from marta.fitness import ff5, ff6, ff8
+
+    slow = ep(2.5, 0.2, t=20.0, duration=20.0)
+    assert slow.flat_floor  # a summary is of the flat floor unless it says otherwise
+    assert ff8(slow) == ff6(slow) < ff5(slow)
+    on_bumps = replace(slow, flat_floor=False)
+    assert ff8(on_bumps) == ff5(on_bumps)
+    assert FITNESS["FF8"] is ff8
+
+
+def test_a_trial_knows_whether_it_walked_the_flat_floor(tmp_path):
+    import marta
+    from marta import scenes
+    from marta.fitness import ff5, ff6
+
+    flat = marta.walk(trials=1, seconds=1.0, seed=3, say=None).trials[0]
+    bumps = scenes.write_scene(scenes.bumps(5.0, 641), tmp_path / "b.xml")
+    rough = marta.walk(trials=1, seconds=1.0, seed=3, scene=bumps, say=None).trials[0]
+    # 1 s is far under 0.2 m/s, so FF6 < FF5; FF8 follows FF6 on the flat floor only.
+    for t, same in ((flat, "FF6"), (rough, "FF5")):
+        assert t["fitness"]["FF8"] == t["fitness"][same]
+    assert flat["fitness"]["FF6"] < flat["fitness"]["FF5"]
+    assert rough["fitness"]["FF6"] < rough["fitness"]["FF5"]
+    assert ff5 is FITNESS["FF5"] and ff6 is FITNESS["FF6"]

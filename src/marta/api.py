@@ -665,7 +665,7 @@ def train(
         out: The run directory (must not exist, or be empty, or be a marta run with `force`).
         preset: "quick" or "thesis" (`marta.config.PRESETS`).
         optimizer: "ga" or "cma".
-        fitness: FF1..FF7; default the experiment's.
+        fitness: FF1..FF8; default the experiment's.
         population: Population size.
         generations: Generations after the initial population.
         trials: Trials per genome.

@@ -133,7 +133,7 @@ class TrainConfig:
         experiment: The arm: controller (waist modes and gains, ankle strategy, ramp),
             perturbation ranges, registry label.
         optimizer: "ga" or "cma".
-        fitness: Fitness name (FF1..FF7).
+        fitness: Fitness name (FF1..FF8).
         population: Population size (GA) or CMA-ES popsize, resolved (never None).
         generations: Generations after the initial population.
         trials: Trials per genome.
@@ -161,7 +161,7 @@ class TrainConfig:
                 f"optimizer = {self.optimizer!r}; allowed: {', '.join(OPTIMIZERS)}"
             )
         if fitness_name(self.fitness) != self.fitness:
-            raise MartaInputError(f"fitness = {self.fitness!r} must be spelled FF1..FF7")
+            raise MartaInputError(f"fitness = {self.fitness!r} must be spelled FF1..FF8")
         _int("population", self.population, 2, MAX_POPULATION)
         _int("generations", self.generations, 1, MAX_GENERATIONS)
         _int("trials", self.trials, 1, 1000)
@@ -338,7 +338,7 @@ def resolve(
         experiment: Registry name (`marta experiments`), `Experiment` or its dict.
         preset: A `PRESETS` name; its values override the experiment's defaults.
         optimizer: "ga" or "cma".
-        fitness: FF1..FF7; default the experiment's.
+        fitness: FF1..FF8; default the experiment's.
         population: Population size. Default for the GA: the preset's, else
             `DEFAULT_POPULATION` (100, the thesis's). Default for CMA-ES: pycma's
             ``4 + floor(3 ln 9) = 10`` (`cma_default_population`), whatever the preset,

@@ -1,4 +1,4 @@
-"""Fitness functions: FF1–FF4 of the thesis (§6.4.2, eq. 110–113) and our FF5–FF7.
+"""Fitness functions: FF1–FF4 of the thesis (§6.4.2, eq. 110–113) and our FF5–FF8.
 
 Each is a pure function of an `EpisodeSummary`: the displacement of the reference point
 (the midpoint of the two ankle joints in the ground plane, §6.4.3) and the time the robot
@@ -31,6 +31,8 @@ __all__ = [
     "ff4",
     "ff5",
     "ff6",
+    "ff7",
+    "ff8",
     "fitness_of",
 ]
 
@@ -51,6 +53,8 @@ class EpisodeSummary:
             fall; never more than ``duration_s``.
         fell: Whether the trial ended with a fall.
         duration_s: Trial length [s] (e.g. 35 s).
+        flat_floor: Whether the trial walked the shipped flat floor (pushes and latency
+            allowed), not a scene of its own (slopes, bumps, another contact model).
 
     Raises:
         ValueError: A non-finite number, time_s < 0, duration_s <= 0 or
@@ -62,6 +66,7 @@ class EpisodeSummary:
     time_s: float
     fell: bool
     duration_s: float
+    flat_floor: bool = True
 
     def __post_init__(self) -> None:
         for name in ("dx_m", "dy_m", "time_s", "duration_s"):
@@ -178,8 +183,21 @@ def ff7(s: EpisodeSummary) -> float:
     return 100.0 * fwd * w + FF5_SURVIVAL_BONUS * s.t / d - fall
 
 
+def ff8(s: EpisodeSummary) -> float:
+    """FF6 on the flat floor, FF5 elsewhere (ours, opt-in): speed where the bar asks for it.
+
+    The bar asks for 7 m in 35 s on the flat floor only. FF6's speed floor on every trial
+    bought speed with falls: from seed 3's pick it walked 2.4 m in 20 s but stayed up 14.7
+    s of 20 (RESULTS §22), since on slopes and bumps too every missing metre cost as much
+    as a fall. Here the floor applies where there is no scene of the trial's own (the flat
+    floor, with or without a push or latency), and slopes and bumps are scored as FF5.
+    """
+    return ff6(s) if s.flat_floor else ff5(s)
+
+
 FITNESS: dict[str, FitnessFn] = {
     "FF1": ff1, "FF2": ff2, "FF3": ff3, "FF4": ff4, "FF5": ff5, "FF6": ff6, "FF7": ff7,
+    "FF8": ff8,
 }  # fmt: skip
 #: The four fitness functions of the thesis, reported for every trial.
 THESIS_FITNESS: tuple[str, ...] = ("FF1", "FF2", "FF3", "FF4")

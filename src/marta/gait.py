@@ -61,7 +61,7 @@ class Gait:
     Attributes:
         genome: The nine TFS parameters in `tfs.GENE_NAMES` order ([s] or [rad]).
         experiment: The controller and perturbations it was learned with.
-        fitness_name: The fitness it was learned with (FF1..FF7).
+        fitness_name: The fitness it was learned with (FF1..FF8).
         source: The file it was read from, if any.
         meta: The file's other fields (trials, provenance, validation...), as read.
         migrated: How an old file was interpreted, if it was ("" for a current file).

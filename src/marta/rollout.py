@@ -71,7 +71,7 @@ class TrialResult:
         dy_m: Lateral displacement of the mid-ankle reference [m].
         time_s: Time up before the fall, capped at the trial length [s].
         fell: Whether the robot fell (or the simulation diverged).
-        fitness: FF1..FF7 of this trial.
+        fitness: FF1..FF8 of this trial.
         perturbation: The perturbation values drawn for this trial.
         status: "ok" or "diverged".
         error: Why the trial diverged, if it did.
@@ -237,7 +237,8 @@ def run_trial(
     time_s = min(k * sim.config.ctrl_dt, seconds) if fell else seconds
     d = sim.reference_xy() - sim.ref_start
     dx, dy = float(d[0]), float(d[1])
-    summary = EpisodeSummary(dx_m=dx, dy_m=dy, time_s=time_s, fell=fell, duration_s=seconds)
+    summary = EpisodeSummary(dx_m=dx, dy_m=dy, time_s=time_s, fell=fell, duration_s=seconds,
+                             flat_floor=sim.flat_floor)  # fmt: skip
     return TrialResult(
         seed=int(seed),
         dx_m=dx,

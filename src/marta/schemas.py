@@ -20,6 +20,7 @@ from marta import robot
 from marta.control.balance import GAIN_BOUNDS
 from marta.control.tfs import GENES
 from marta.errors import MartaInputError
+from marta.fitness import FITNESS
 from marta.sim.simulator import TOE_MODES
 
 _NUMBER = {"type": "number"}
@@ -135,7 +136,7 @@ GAIT: dict[str, Any] = {
         "format": {"const": "marta-gait/2"},
         "genome": GENOME,
         "experiment": EXPERIMENT,
-        "fitness_name": {"enum": ["FF1", "FF2", "FF3", "FF4", "FF5", "FF6", "FF7"]},
+        "fitness_name": {"enum": list(FITNESS)},
     },
     "required": ["format", "genome", "experiment"],
 }
@@ -145,7 +146,7 @@ CONFIG: dict[str, Any] = {
     "properties": {
         "experiment": EXPERIMENT,
         "optimizer": {"enum": ["ga", "cma", "map-elites"]},
-        "fitness": {"enum": ["FF1", "FF2", "FF3", "FF4", "FF5", "FF6", "FF7"]},
+        "fitness": {"enum": list(FITNESS)},
         "population": {"type": "integer", "minimum": 2, "maximum": 100_000},
         "generations": {"type": "integer", "minimum": 1, "maximum": 100_000},
         "trials": {"type": "integer", "minimum": 1, "maximum": 1000},

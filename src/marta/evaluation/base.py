@@ -43,7 +43,7 @@ class EvalSpec:
 
     Attributes:
         experiment: The arm, fully resolved.
-        fitness: Fitness name (FF1..FF7).
+        fitness: Fitness name (FF1..FF8).
         trials: Trials per genome.
         seconds: Trial length [s].
         run_seed: Seed of the run.

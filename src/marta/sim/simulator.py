@@ -147,6 +147,8 @@ class Simulator:
     ):
         self.config = config or SimConfig()
         self.model = load_model(model_path, self.config.sim_dt)
+        #: Whether this is the shipped flat floor, not a scene of its own (`fitness.ff8`).
+        self.flat_floor = Path(model_path).resolve() == Path(SCENE_XML).resolve()
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._substeps = self.config.substeps
