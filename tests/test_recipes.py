@@ -153,6 +153,11 @@ def test_tiny_recipe_end_to_end_from_random(tmp_path):
     # A stage that has not finished ends the read-back outcomes.
     (root / "stages/02-walk/status.json").write_text('{"state": "running"}')
     assert [o.name for o in stage_outcomes(root)[2]] == ["explore"]
+    # A recipe.json edited by hand to drop a stage but not its directory: one clear line.
+    doc["recipe"]["stages"] = doc["recipe"]["stages"][:1]
+    (root / RECIPE).write_text(json.dumps(doc))
+    r = run_cli("report", str(root), "--no-video")
+    assert r.returncode == 2 and "stage_dirs has 2 entries for 1 stages" in r.stderr
 
 
 class _StopAt:

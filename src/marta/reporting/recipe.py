@@ -141,6 +141,11 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
     # needs no import of the recipes module above it.
     doc = read_json_object(root / "recipe.json")
     recipe = doc["recipe"]
+    if len(doc.get("stage_dirs", [])) != len(recipe["stages"]):
+        raise MartaInputError(
+            f"{root / 'recipe.json'}: stage_dirs has {len(doc.get('stage_dirs', []))} entries "
+            f"for {len(recipe['stages'])} stages; an edited recipe.json must change both"
+        )
     stages = []
     for idx, (spec, rel) in enumerate(zip(recipe["stages"], doc["stage_dirs"], strict=True)):
         started = list(takewhile(lambda p: (p / "config.json").is_file(), attempt_dirs(root / rel)))
