@@ -1037,7 +1037,7 @@ def _walk_bar(
         workers=walk.execution.workers,
         progress=walk.progress,
         bump_layouts=settings[1],
-        **({"stop_below": stop_below} if stop_below is not None else {}),
+        stop_below=stop_below,
     )
     walk.say(f"{label}{res.summary()}")
     doc = {**res.to_dict(), "wall_seconds": res.wall_s}
