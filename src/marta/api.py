@@ -709,7 +709,7 @@ def train(
         gains=gains,
         optimizer_options=options,
         learn=learn,
-        start_learned=None if start is None else _learned_of(start),
+        start_learned=None if start is None else start.experiment.learned_values(),
     )
     run = Run.create(out, cfg, force=force, execution=execution.record())
     return _run_training(run, execution, progress, say or _quiet)
@@ -728,11 +728,6 @@ def _start(
     if isinstance(init_genome, Gait):
         return init_genome.genome, init_genome
     return as_genome(init_genome), None
-
-
-def _learned_of(gait: Gait) -> dict[str, float]:
-    """The gains `gait` was learned with beside its genome (none for a plain genome)."""
-    return gait.experiment.learned_values() if gait.experiment.learn else {}
 
 
 def _init_options(
