@@ -312,7 +312,7 @@ def resolve_experiment(
         if isinstance(gains, str | os.PathLike):
             gains_file = str(gains)
             gains = load_gains_file(Path(gains))
-        exp = exp.with_gains({k: tuple(v) for k, v in dict(gains).items()})
+        exp = exp.with_gains({k: (v[0], v[1], v[2]) for k, v in dict(gains).items()})
     return exp, gains_file
 
 
