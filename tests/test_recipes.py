@@ -237,8 +237,12 @@ def test_a_stage_restarts_from_a_fresh_random_population_until_its_pick_walks(tm
     outs = stage_outcomes(root)[2]  # read back: the same attempts, the last one's pick
     assert outs[0].attempts == 3 and outs[0].pick == res.stages[0].pick and len(outs) == 2
     assert res.stages[0].evaluations == 3 * (12 + 3)
-    # The last attempt's pick goes on (the criterion is never met; the budget ends it).
-    sel = json.loads((root / "stages/01-explore-r2/selection.json").read_text())
+    # The criterion is never met; out of restarts, the nearest attempt's pick goes on.
+    verdicts = json.loads((root / "stages/01-explore/attempts.json").read_text())
+    assert [a["accepted"] for a in verdicts["attempts"]] == [False] * 3
+    chosen = verdicts["chosen"]
+    assert chosen == explore.nearest([_attempt_outcome(root / "stages" / d) for d in dirs[:3]])
+    sel = json.loads((root / "stages" / dirs[chosen] / "selection.json").read_text())
     assert res.stages[0].pick == list(sel["ranking"][0]["genome"].values())
     fits = [r["selection_fitness"] for r in sel["ranking"]]  # select_by="fitness"
     assert fits == sorted(fits, reverse=True)
@@ -246,6 +250,40 @@ def test_a_stage_restarts_from_a_fresh_random_population_until_its_pick_walks(tm
     page = (root / "report.html").read_text()
     assert "1. explore (restart 2)" in page
     assert page.count("refused, restarted") == 2  # the first two attempts' picks, not the last
+    assert page.count("refused, out of restarts") == 1
+    assert page.count("the nearest: went on") == 1
+
+
+def _attempt_outcome(path: Path):
+    """An attempt's outcome as the recipe reads it (its re-test's first)."""
+    from marta.recipes import StageOutcome
+
+    sel = json.loads((path / "selection.json").read_text())
+    top = sel["ranking"][0]
+    rt = {k: top[k] for k in ("trials_up", "trials", "mean_dx_m")}
+    return StageOutcome(0, "explore", path, list(top["genome"].values()), "selection.json",
+                        1, 0.0, 0.0, rt)  # fmt: skip
+
+
+def test_out_of_restarts_the_farthest_walker_that_stays_up_goes_on():
+    from marta.recipes import StageOutcome
+
+    st = replace(TINY.stages[1], max_restarts=2, restart_min_up=0.5, restart_min_dx_m=2.0,
+                 restart_min_period_s=0.4)  # fmt: skip
+
+    def out(up: int, dx: float, period: float = 0.6) -> StageOutcome:
+        rt = {"trials_up": up, "trials": 10, "mean_dx_m": dx}
+        return StageOutcome(1, "walk", Path("."), [period] + [0.0] * 8, "selection.json", 1,
+                            0.0, 0.0, rt)  # fmt: skip
+
+    # The second walks farthest of those that stay up; the third falls too often, the
+    # first is slower: neither is nearer, whatever the order.
+    assert st.nearest([out(7, 1.4), out(8, 1.9), out(4, 3.0)]) == 1
+    assert st.nearest([out(4, 3.0), out(7, 1.4)]) == 1
+    assert st.nearest([out(9, 1.0, 0.3), out(6, 0.8)]) == 1  # a shuffle is refused too
+    assert st.nearest([out(2, 0.5), out(3, 0.9)]) == 1  # none stays up: the farthest
+    walk = get_recipe("robust").stages[1]
+    assert walk.name == "walk" and walk.max_restarts == 2 and walk.restart_min_dx_m == 2.0
 
 
 def test_accepts_needs_a_walking_retest():

@@ -64,6 +64,8 @@ STAGES = "stages"
 SELECTION = "selection.json"
 SCAN = "scan.json"
 BAR_DIR = "bar"
+#: A restarted stage's attempts: each one's verdict and which went on (``NN-name/``).
+ATTEMPTS, ATTEMPTS_FORMAT = "attempts.json", "marta-attempts/1"
 #: A gated stage's check of its pick (``NN-name/gate.json``; its scenes in ``gate/``).
 GATE, GATE_DIR = "gate.json", "gate"
 #: The gate's bump layouts: three per recipe seed, below the bar's (1000+) and above every
@@ -103,9 +105,11 @@ class Stage:
             robustness) or "fitness" (the re-test's mean fitness: FF5 already weighs
             survival, and a stander that stays up everywhere would otherwise beat a walker
             that falls once).
-        max_restarts: Restarts (fresh seed, fresh random population) while the pick is
-            not `accepts`-able, at most this many (0: none; IPOP-like restarts of a search
-            that found no walker).
+        max_restarts: Restarts while the pick is not `accepts`-able, at most this many (0:
+            none). A restart draws a fresh seed: the first stage's from a fresh random
+            population (IPOP-like restarts of a search that found no walker), a later
+            stage's from the same previous pick. Out of restarts, the `nearest` attempt's
+            pick goes on (``attempts.json`` says which).
         restart_min_up: Least fraction of re-test trials the pick must stay up in.
         restart_min_dx_m: Least mean forward distance of the pick's re-test [m].
         restart_min_period_s: Least gait period `T` of the pick [s] (0: any). The thesis's
@@ -187,6 +191,27 @@ class Stage:
             and rt["mean_dx_m"] >= self.restart_min_dx_m
             and outcome.pick[GENE_NAMES.index("T")] >= self.restart_min_period_s
         )
+
+    def nearest(self, attempts: Sequence[StageOutcome]) -> int:
+        """Which attempt's pick goes on when none was accepted (out of restarts).
+
+        The farthest-walking of those whose re-test met the survival and period tests,
+        else the farthest-walking of all: a restart is another draw, not a better one, so
+        the last attempt has no claim of its own.
+        """
+        from marta.control.tfs import GENE_NAMES
+
+        def key(o: StageOutcome) -> tuple[bool, float]:
+            rt = o.retest
+            if rt is None:
+                return (False, -math.inf)
+            ok = (
+                rt["trials_up"] >= self.restart_min_up * rt["trials"]
+                and o.pick[GENE_NAMES.index("T")] >= self.restart_min_period_s
+            )
+            return (ok, float(rt["mean_dx_m"]))
+
+        return max(range(len(attempts)), key=lambda k: key(attempts[k]))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (recipe.json)."""
@@ -395,6 +420,12 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 sigma0=0.02,
                 select_top=10,
                 select_trials=10,
+                # A slow walk pick makes a slow recipe: the robust stage keeps the basin's
+                # speed, and no later stage moves it (RESULTS §21-§22). The walk picks of
+                # the seeds that reached the bar's flat floor walked 2.65-2.84 m on their
+                # re-test, those that did not 1.39-1.42 m.
+                max_restarts=2,
+                restart_min_dx_m=2.0,
                 # Gated from here on: the walk pick alone passed 4 of 6 bar items for seed
                 # 1, as many as the whole recipe's (RESULTS §18).
                 gate=True,
@@ -1333,14 +1364,22 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
             if st.accepts(attempts[-1]):
                 break
             if walk is not None and attempt < st.max_restarts:
+                start = "a fresh random population" if pick is None else "the same pick"
                 walk.say(
-                    f"stage {i + 1} ({st.name}): its pick is not a walker yet; restart "
-                    f"{attempt + 1}/{st.max_restarts} from a fresh random population"
+                    f"stage {i + 1} ({st.name}): its pick is refused (re-test "
+                    f"{_retest_line(attempts[-1])}); restart {attempt + 1}/{st.max_restarts} "
+                    f"from {start} with a fresh seed"
                 )
-        # Finished: accepted, or out of restarts (then the last attempt's pick goes on).
+        # Finished: accepted, or out of restarts (then the nearest attempt's pick goes on).
         if not attempts or not (st.accepts(attempts[-1]) or len(attempts) > st.max_restarts):
             break
-        outcomes.append(_merge_attempts(attempts))
+        chosen = len(attempts) - 1 if st.accepts(attempts[-1]) else st.nearest(attempts)
+        if walk is not None and len(attempts) > 1:
+            _write_attempts(st, attempts, chosen)
+            if chosen != len(attempts) - 1:
+                walk.say(f"stage {i + 1} ({st.name}): out of restarts; attempt {chosen + 1} "
+                         f"of {len(attempts)} came nearest and goes on")  # fmt: skip
+        outcomes.append(_merge_attempts(attempts, chosen))
         if st.polish:
             if walk is not None:
                 polish = _polish(recipe, seed, outcomes, root, walk)
@@ -1448,9 +1487,37 @@ def _train_stage(
         atomic_write_json(path / SELECTION, sel)
 
 
-def _merge_attempts(attempts: list[StageOutcome]) -> StageOutcome:
-    """One outcome for a stage: the last attempt's pick, every attempt's cost."""
-    last = attempts[-1]
+def _retest_line(o: StageOutcome) -> str:
+    rt = o.retest
+    if rt is None:
+        return "none"
+    return f"{rt['trials_up']}/{rt['trials']} up, dx {rt['mean_dx_m']:.2f} m"
+
+
+def _write_attempts(st: Stage, attempts: list[StageOutcome], chosen: int) -> None:
+    """Write ``attempts.json`` in the stage's first directory.
+
+    Each attempt's verdict and which went on: the report cannot ask `Stage.accepts`.
+    """
+    atomic_write_json(
+        attempts[0].path / ATTEMPTS,
+        {
+            "format": ATTEMPTS_FORMAT,
+            "attempts": [
+                {"dir": a.path.name, "accepted": st.accepts(a), "retest": a.retest}
+                for a in attempts
+            ],
+            "chosen": chosen,
+        },
+    )
+
+
+def _merge_attempts(attempts: list[StageOutcome], chosen: int | None = None) -> StageOutcome:
+    """One outcome for a stage: the chosen attempt's pick (the last by default).
+
+    Its cost is every attempt's.
+    """
+    last = attempts[-1 if chosen is None else chosen]
     return replace(
         last,
         evaluations=sum(a.evaluations for a in attempts),

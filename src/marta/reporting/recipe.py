@@ -149,6 +149,9 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
     stages = []
     for idx, (spec, rel) in enumerate(zip(recipe["stages"], doc["stage_dirs"], strict=True)):
         started = list(takewhile(lambda p: (p / "config.json").is_file(), attempt_dirs(root / rel)))
+        # A restarted stage's verdicts (recipes.ATTEMPTS); without it, every attempt but the
+        # last was refused and the last went on.
+        verdicts = read_json_object(root / rel / "attempts.json", required=False) or None
         for k, path in enumerate(started):
             run = RunDir.read(path)
             sel = read_json_object(path / "selection.json", required=False) or None
@@ -156,11 +159,16 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             gate = read_json_object(path / "gate.json", required=False) or None
             polish = read_json_object(path / "polish.json", required=False) or None
             name = f"{idx + 1}. {spec['name']}" + (f" (restart {k})" if k else "")
-            # A later attempt exists: this one's pick was refused (`Stage.accepts`).
-            refused = k < len(started) - 1
+            if verdicts is not None and k < len(verdicts["attempts"]):
+                refused = not verdicts["attempts"][k]["accepted"]
+                went_on = k == int(verdicts["chosen"])
+            else:  # a later attempt exists: this one's pick was refused (`Stage.accepts`)
+                refused, went_on = k < len(started) - 1, k == len(started) - 1
             stages.append({"stage": spec, "name": name, "path": path, "run": run,
                            "history": run.history, "selection": sel, "scan": scan,
-                           "gate": gate, "polish": polish, "refused": refused})  # fmt: skip
+                           "gate": gate, "polish": polish, "refused": refused,
+                           "went_on": went_on,
+                           "restarted": k < len(started) - 1})  # fmt: skip
             if run.best:
                 build_report(path, video=False, quiet=True)
     if not stages:
@@ -231,7 +239,10 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
         )
         if s["refused"]:  # the period is one of the reasons (Stage.restart_min_period_s)
             period = f", T {top['genome']['T']:.2f} s" if top else ""
-            retest += f"{period}; refused, restarted"
+            retest += f"{period}; refused, " + (
+                "restarted" if s["restarted"] else "out of restarts"
+            )
+            retest += ", the nearest: went on" if s["went_on"] else ""
         rows.append([
             s["name"], what, st["experiment"], st["optimizer"],
             f"{st['trials']} × {st['seconds']:g} s", ev, f"{wall / 60:.1f} min",
