@@ -188,8 +188,10 @@ def test_headline_workload_has_the_raw_physics():
 
 # ------------------------------------------------------------------ hot path
 def _reference_rpy(quat: np.ndarray) -> np.ndarray:
-    """The original vectorised implementation, operation for operation."""
+    """The original vectorised arithmetic, operation for operation, and libm's atan2/asin."""
     w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    atan2 = np.frompyfunc(math.atan2, 2, 1)
+    asin = np.frompyfunc(math.asin, 1, 1)
     out = np.zeros((len(quat), 3))
     a = w * x
     a += y * z
@@ -198,12 +200,12 @@ def _reference_rpy(quat: np.ndarray) -> np.ndarray:
     b += y * y
     b *= -2.0
     b += 1.0
-    np.arctan2(a, b, out=out[:, 0])
+    out[:, 0] = atan2(a, b)
     a = w * y
     a -= z * x
     a *= 2.0
     np.clip(a, -1.0, 1.0, out=a)
-    np.arcsin(a, out=out[:, 1])
+    out[:, 1] = asin(a)
     a = w * z
     a += x * y
     a *= 2.0
@@ -211,7 +213,7 @@ def _reference_rpy(quat: np.ndarray) -> np.ndarray:
     b += z * z
     b *= -2.0
     b += 1.0
-    np.arctan2(a, b, out=out[:, 2])
+    out[:, 2] = atan2(a, b)
     return out
 
 

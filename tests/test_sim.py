@@ -56,6 +56,30 @@ def test_same_seed_bit_identical_different_seed_differs():
     assert not np.array_equal(a, c)
 
 
+def test_a_trial_gives_the_same_bits_without_numpys_simd_kernels():
+    """On an AVX-512 CPU numpy's arctan2/arcsin round differently from libm; the IMU angles
+    must not depend on which kernels numpy picked (RESULTS §23). A machine without such
+    kernels runs both sides the same way."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    off = " ".join(k for k in __cpu_dispatch__ if __cpu_features__.get(k))
+    trials = []
+    for env in ({}, {"NPY_DISABLE_CPU_FEATURES": off}):
+        r = subprocess.run(
+            [sys.executable, "-m", "marta.cli", "walk", "--trials", "2", "--seconds", "3",
+             "--seed", "3", "--json", "--quiet"],
+            capture_output=True, text=True, timeout=300, env={**os.environ, **env},
+        )  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        trials.append(json.loads(r.stdout)["trials"])
+    assert trials[0] == trials[1]
+
+
 def test_perturbations_are_drawn_and_zero_allowed():
     s = Simulator(SimConfig(perturbation=ROBUST_PERTURBATION))
     s.reset(1)
