@@ -152,3 +152,21 @@ def test_ga_options_reach_the_optimizer():
     assert cfg.result_hash() != resolve("EXP-05").result_hash()
     with pytest.raises(MartaInputError, match="crossover"):
         resolve("EXP-05", optimizer_options={"crossover": "uniform"}).make_optimizer()
+
+
+def test_versions_name_the_cpu_kernels_that_can_change_a_cma_run():
+    """OpenBLAS's kernel is recorded, and OPENBLAS_CORETYPE (read at load) changes it."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from marta.config import numerics, versions
+
+    here = numerics()
+    assert set(here) == {"numpy_simd", "openblas_core"} and here.items() <= versions().items()
+    code = "import json; from marta.config import numerics; print(json.dumps(numerics()))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env={**os.environ, "OPENBLAS_CORETYPE": "Haswell"}, check=True)  # fmt: skip
+    pinned = json.loads(r.stdout)
+    assert pinned["openblas_core"] in ("Haswell", "unknown")  # unknown: not numpy's OpenBLAS

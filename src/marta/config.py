@@ -282,7 +282,41 @@ def versions() -> dict[str, str]:
         "numpy": np.__version__,
         "cma": cma.__version__,
         "python": platform.python_version(),
+        **numerics(),
     }
+
+
+def numerics() -> dict[str, str]:
+    """The CPU kernels numpy and its OpenBLAS picked on this machine.
+
+    A trial does not depend on them (`marta.sim.sensors` uses libm), but CMA-ES does: pycma's
+    eigendecomposition and products go through OpenBLAS, whose kernels for AVX-512 and for
+    AVX2 round differently, so one seed's CMA-ES stage takes other steps on another CPU.
+    ``OPENBLAS_CORETYPE=Haswell`` pins the AVX2 kernels (RESULTS §23).
+    """
+    import ctypes
+    import glob
+
+    import numpy as np
+
+    out = {"numpy_simd": "unknown", "openblas_core": "unknown"}
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+        out["numpy_simd"] = " ".join(k for k in __cpu_dispatch__ if __cpu_features__.get(k))
+    except ImportError:  # another numpy layout: say so rather than guess
+        pass
+    libs = glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs",
+                                  "libscipy_openblas*.so*"))  # fmt: skip
+    for lib in libs:
+        try:
+            fn = ctypes.CDLL(lib).scipy_openblas_get_corename64_
+        except (OSError, AttributeError):
+            continue
+        fn.restype = ctypes.c_char_p
+        out["openblas_core"] = fn().decode()
+        break
+    return out
 
 
 def resolve_experiment(
