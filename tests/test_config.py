@@ -170,3 +170,14 @@ def test_versions_name_the_cpu_kernels_that_can_change_a_cma_run():
                        env={**os.environ, "OPENBLAS_CORETYPE": "Haswell"}, check=True)  # fmt: skip
     pinned = json.loads(r.stdout)
     assert pinned["openblas_core"] in ("Haswell", "unknown")  # unknown: not numpy's OpenBLAS
+
+
+def test_a_resume_on_other_kernels_says_so():
+    from marta.config import kernels_changed, numerics
+
+    here = numerics()
+    assert kernels_changed(None) is None and kernels_changed({"mujoco": "4.0.1"}) is None
+    assert kernels_changed({**here, "numpy": "0"}) is None  # versions are not kernels
+    other = {**here, "openblas_core": "Prescott"}
+    warn = kernels_changed(other)
+    assert warn is not None and "openblas_core Prescott ->" in warn and "\n" not in warn

@@ -778,8 +778,14 @@ def resume(
         raise MartaInputError(
             f"{path} is a recipe directory: marta.resume_recipe({str(path)!r}) continues it"
         )
+    from marta.config import kernels_changed
+    from marta.rundir import read_json_object
+
     execution = Execution(backend, workers, ray_address)
     run = Run.open(path, generations=generations)
+    recorded = read_json_object(Path(path) / "config.json").get("versions")
+    if (warn := kernels_changed(recorded)) is not None:
+        (say or _quiet)(warn)
     return _run_training(run, execution, progress, say or _quiet)
 
 

@@ -286,6 +286,28 @@ def versions() -> dict[str, str]:
     }
 
 
+def kernels_changed(recorded: Mapping[str, Any] | None) -> str | None:
+    """A one-line warning when this machine's kernels differ from a run's recorded ones.
+
+    Args:
+        recorded: The run's ``versions`` (config.json or recipe.json); None or a record
+            from before `numerics` gives no warning.
+
+    Returns:
+        The warning, or None when the kernels match or were not recorded.
+    """
+    if not recorded:
+        return None
+    now = numerics()
+    diff = [f"{k} {recorded[k]} -> {v}" for k, v in now.items() if recorded.get(k, v) != v]
+    if not diff:
+        return None
+    return (
+        f"warning: this machine's CPU kernels differ from the run's ({'; '.join(diff)}): a "
+        "CMA-ES stage resumed here can step differently from an uninterrupted run"
+    )
+
+
 def numerics() -> dict[str, str]:
     """The CPU kernels numpy and its OpenBLAS picked on this machine.
 

@@ -1703,6 +1703,11 @@ def resume_recipe(
             this recipe did not make.
     """
     from marta.api import Execution, _stderr
+    from marta.config import kernels_changed
 
     execution = Execution(backend, workers, ray_address)
+    if is_recipe_dir(path) and (
+        warn := kernels_changed(read_json_object(Path(path) / RECIPE).get("versions"))
+    ):
+        (say or _stderr)(warn)
     return run_recipe(path, execution=execution, progress=progress, say=say or _stderr)
