@@ -312,9 +312,9 @@ def numerics() -> dict[str, str]:
     """The CPU kernels numpy and its OpenBLAS picked on this machine.
 
     A trial does not depend on them (`marta.sim.sensors` uses libm), but CMA-ES does: pycma's
-    eigendecomposition and products go through OpenBLAS, whose kernels for AVX-512 and for
-    AVX2 round differently, so one seed's CMA-ES stage takes other steps on another CPU.
-    ``OPENBLAS_CORETYPE=Haswell`` pins the AVX2 kernels (RESULTS §23).
+    linear algebra goes through OpenBLAS and its other arithmetic through numpy, whose
+    kernels for AVX-512 and for AVX2 round differently, so one seed's CMA-ES stage takes
+    other steps on another CPU (RESULTS §23; DESIGN §5 names the variables that pin them).
     """
     import ctypes
     import glob
