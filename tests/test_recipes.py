@@ -282,8 +282,6 @@ def test_out_of_restarts_the_farthest_walker_that_stays_up_goes_on():
     assert st.nearest([out(4, 3.0), out(7, 1.4)]) == 1
     assert st.nearest([out(9, 1.0, 0.3), out(6, 0.8)]) == 1  # a shuffle is refused too
     assert st.nearest([out(2, 0.5), out(3, 0.9)]) == 1  # none stays up: the farthest
-    walk = get_recipe("robust").stages[1]
-    assert walk.name == "walk" and walk.max_restarts == 2 and walk.restart_min_dx_m == 2.0
 
 
 def test_accepts_needs_a_walking_retest():

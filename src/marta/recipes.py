@@ -420,12 +420,9 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 sigma0=0.02,
                 select_top=10,
                 select_trials=10,
-                # A slow walk pick makes a slow recipe: the robust stage keeps the basin's
-                # speed, and no later stage moves it (RESULTS §21-§22). The walk picks of
-                # the seeds that reached the bar's flat floor walked 2.65-2.84 m on their
-                # re-test, those that did not 1.39-1.42 m.
-                max_restarts=2,
-                restart_min_dx_m=2.0,
+                # No restarts on a slow pick: from seed 4's explore pick, two more attempts
+                # with fresh seeds re-tested 1.15, 1.26 m (RESULTS §23); the basin's speed
+                # comes with the explore pick, not with the walk stage's draws.
                 # Gated from here on: the walk pick alone passed 4 of 6 bar items for seed
                 # 1, as many as the whole recipe's (RESULTS §18).
                 gate=True,
