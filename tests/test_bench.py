@@ -66,13 +66,15 @@ def test_run_bench_quick_reports_positive_figures(bench):
         "raw_steps_per_cpu_s",
         "closed_loop_steps_per_cpu_s",
         "closed_loop_physics_ratio",
-        "python_fraction_of_physics",
         "stepping_steps_per_s",
         "stepping_ratio_same_trajectory",
         "stepping_ratio_to_raw",
         "stepping_physics_ratio_to_raw",
     ):
         assert _positive(bench[k]), k
+    # A difference of two timings (closed loop minus its physics): noise in a quick bench
+    # can make it negative (-0.29 once in CI), so only a number is asked of it here.
+    assert math.isfinite(bench["python_fraction_of_physics"])
     assert bench["fell"] is False
     assert set(bench["workloads"]) == set(WORKLOADS)
     for w in bench["workloads"].values():
