@@ -65,9 +65,9 @@ def test_a_trial_gives_the_same_bits_without_numpys_simd_kernels():
     import subprocess
     import sys
 
-    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    from marta.config import numerics
 
-    off = " ".join(k for k in __cpu_dispatch__ if __cpu_features__.get(k))
+    off = numerics()["numpy_simd"]  # every dispatched kernel numpy found on this CPU
     trials = []
     for env in ({}, {"NPY_DISABLE_CPU_FEATURES": off}):
         r = subprocess.run(

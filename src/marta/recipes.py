@@ -179,16 +179,21 @@ class Stage:
         `restart_min_dx_m` on average, and have a period `T` of at least
         `restart_min_period_s`.
         """
-        from marta.control.tfs import GENE_NAMES
-
         if self.max_restarts == 0:
             return True
         rt = outcome.retest
         if rt is None:
             return False
+        return self._stays_up_and_steps(outcome) and rt["mean_dx_m"] >= self.restart_min_dx_m
+
+    def _stays_up_and_steps(self, outcome: StageOutcome) -> bool:
+        """`accepts`'s survival and period tests (its re-test must exist)."""
+        from marta.control.tfs import GENE_NAMES
+
+        rt = outcome.retest
+        assert rt is not None
         return (
             rt["trials_up"] >= self.restart_min_up * rt["trials"]
-            and rt["mean_dx_m"] >= self.restart_min_dx_m
             and outcome.pick[GENE_NAMES.index("T")] >= self.restart_min_period_s
         )
 
@@ -199,17 +204,11 @@ class Stage:
         else the farthest-walking of all: a restart is another draw, not a better one, so
         the last attempt has no claim of its own.
         """
-        from marta.control.tfs import GENE_NAMES
 
         def key(o: StageOutcome) -> tuple[bool, float]:
-            rt = o.retest
-            if rt is None:
+            if o.retest is None:
                 return (False, -math.inf)
-            ok = (
-                rt["trials_up"] >= self.restart_min_up * rt["trials"]
-                and o.pick[GENE_NAMES.index("T")] >= self.restart_min_period_s
-            )
-            return (ok, float(rt["mean_dx_m"]))
+            return (self._stays_up_and_steps(o), float(o.retest["mean_dx_m"]))
 
         return max(range(len(attempts)), key=lambda k: key(attempts[k]))
 
