@@ -284,6 +284,43 @@ def test_out_of_restarts_the_farthest_walker_that_stays_up_goes_on():
     assert st.nearest([out(2, 0.5), out(3, 0.9)]) == 1  # none stays up: the farthest
 
 
+def test_a_later_stage_restarts_from_the_previous_stages_next_candidates(tmp_path):
+    # Every explore candidate meets the explore stage's tests but the one with the shortest
+    # period; the walk stage is never accepted, so it walks its starts in turn.
+    explore = replace(TINY.stages[0], select_top=4, restart_min_up=0.0, restart_min_dx_m=-1e9)
+    walk = replace(TINY.stages[1], population=4, seconds=1.0, select_top=1, select_trials=1,
+                   max_restarts=3, restart_min_dx_m=100.0, restart_from="next")  # fmt: skip
+    recipe = replace(TINY, stages=(explore, walk))
+    train_recipe(recipe, tmp_path / "r", seed=2, backend="serial", progress=False, say=_quiet)
+    root = tmp_path / "r"
+    ranking = json.loads((root / "stages/01-explore/selection.json").read_text())["ranking"]
+    genomes = [list(e["genome"].values()) for e in ranking]
+    assert len({tuple(g) for g in genomes}) == 4
+    walks = ["02-walk", "02-walk-r1", "02-walk-r2", "02-walk-r3"]
+    cfgs = [json.loads((root / "stages" / d / "config.json").read_text()) for d in walks]
+    starts = [c["optimizer_options"]["x0"][:9] for c in cfgs]
+    assert starts[:3] == genomes[:3]
+    assert starts[3] == genomes[3]
+    assert [c["start"].get("rank") for c in cfgs] == [None, 2, 3, 4]
+    assert cfgs[1]["start"]["kind"] == "previous stage's candidate"
+    verdicts = json.loads((root / "stages/02-walk/attempts.json").read_text())
+    assert [a["start_rank"] for a in verdicts["attempts"]] == [1, 2, 3, 4]
+    assert len({c["seed"] for c in cfgs}) == 4
+    # A candidate the explore stage's tests refuse is skipped; once they run out, the pick.
+    period = sorted(g[0] for g in genomes)
+    short = replace(explore, restart_min_period_s=(period[0] + period[1]) / 2)
+    shortest = min(range(4), key=lambda k: genomes[k][0])
+    recipe2 = replace(recipe, stages=(short, walk))
+    train_recipe(recipe2, tmp_path / "r2", seed=2, backend="serial", progress=False,
+                 say=_quiet)  # fmt: skip
+    cfgs2 = [json.loads((tmp_path / "r2/stages" / d / "config.json").read_text()) for d in walks]
+    expect = [genomes[0]] + [g for k, g in enumerate(genomes) if k not in (0, shortest)]
+    expect += [genomes[0]] * (4 - len(expect))
+    assert [c["optimizer_options"]["x0"][:9] for c in cfgs2] == expect
+    with pytest.raises(MartaInputError, match="restart_from = 'last'; allowed: same, next"):
+        stage_config(replace(walk, restart_from="last"), 1, genomes[0])
+
+
 def test_accepts_needs_a_walking_retest():
     st = replace(TINY.stages[0], max_restarts=1, restart_min_up=0.5, restart_min_dx_m=0.5)
     from marta.recipes import StageOutcome

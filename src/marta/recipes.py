@@ -108,13 +108,19 @@ class Stage:
         max_restarts: Restarts while the pick is not `accepts`-able, at most this many (0:
             none). A restart draws a fresh seed: the first stage's from a fresh random
             population (IPOP-like restarts of a search that found no walker), a later
-            stage's from the same previous pick. Out of restarts, the `nearest` attempt's
-            pick goes on (``attempts.json`` says which).
+            stage's from the previous stage's pick or next candidate (`restart_from`). Out
+            of restarts, the `nearest` attempt's pick goes on (``attempts.json`` says which).
         restart_min_up: Least fraction of re-test trials the pick must stay up in.
         restart_min_dx_m: Least mean forward distance of the pick's re-test [m].
         restart_min_period_s: Least gait period `T` of the pick [s] (0: any). The thesis's
             FF1 drove its GA to steps of T = 0.1 s; a 0.25 s shuffle that walks a metre
             passes the other two tests, and no later stage lengthened it (RESULTS §21).
+        restart_from: Where a later stage's restart starts: "same" (the previous stage's
+            pick again, with a fresh seed) or "next" (restart K from the previous stage's
+            K-th re-tested candidate after its pick, in its ranking, among those that meet
+            that stage's restart tests, `Stage.meets`; once they run out, the pick again).
+            Two walk attempts from seed 4's explore pick settled on its basin's slow step
+            (RESULTS §23); its explore re-test's next candidate is another basin.
         learn: Gains the stage learns beside the genome (`Experiment.learn`: the
             walking-balance gains, the waist pitch kp). They start from the previous
             pick's (or the experiment's) values, and later stages keep what was learned.
@@ -163,6 +169,7 @@ class Stage:
     restart_min_up: float = 0.5
     restart_min_dx_m: float = 0.5
     restart_min_period_s: float = 0.0
+    restart_from: str = "same"
     learn: tuple[str, ...] = ()
     scan: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     scan_trials: int = 0
@@ -179,8 +186,14 @@ class Stage:
         `restart_min_dx_m` on average, and have a period `T` of at least
         `restart_min_period_s`.
         """
-        if self.max_restarts == 0:
-            return True
+        return self.max_restarts == 0 or self.meets(outcome)
+
+    def meets(self, outcome: StageOutcome) -> bool:
+        """Whether a pick meets the restart tests: survival, distance and period.
+
+        False without a re-test. Unlike `accepts`, whatever `max_restarts` is: a later
+        stage restarting ``from "next"`` asks it of this stage's other candidates.
+        """
         rt = outcome.retest
         if rt is None:
             return False
@@ -234,6 +247,7 @@ class Stage:
             "restart_min_up": self.restart_min_up,
             "restart_min_dx_m": self.restart_min_dx_m,
             "restart_min_period_s": self.restart_min_period_s,
+            "restart_from": self.restart_from,
             "learn": list(self.learn),
             "scan": {k: list(v) for k, v in self.scan.items()},
             "scan_trials": self.scan_trials,
@@ -539,6 +553,10 @@ def stage_config(
     if stage.select_by not in ("trials_up", "fitness"):
         raise MartaInputError(
             f"stage {stage.name}: select_by = {stage.select_by!r}; allowed: trials_up, fitness"
+        )
+    if stage.restart_from not in ("same", "next"):
+        raise MartaInputError(
+            f"stage {stage.name}: restart_from = {stage.restart_from!r}; allowed: same, next"
         )
     learn = parse_learn(stage.learn)
     for name, values in stage.scan.items():
@@ -1347,31 +1365,37 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
     for i, st in enumerate(recipe.stages):
         if walk is not None:
             walk.running(i)
-        pick = outcomes[-1].pick if outcomes else None
-        carried = outcomes[-1].learned if outcomes else {}
+        starts = _starts(recipe, i, outcomes)
         attempts: list[StageOutcome] = []
+        # Each attempt's start: its rank in the previous stage's re-test (None: at random).
+        ranks: list[int | None] = []
         for attempt in range(st.max_restarts + 1):
+            rank, start = _start_of(st, starts, attempt)
+            pick = start.pick if start is not None else None
+            carried = start.learned if start is not None else {}
             path = stage_dir(root, i, st, attempt)
             if not _stage_done(st, path):
                 if walk is None:
                     break
-                _train_stage(recipe, i, st, attempt, seed, pick, path, walk, carried)
+                _train_stage(recipe, i, st, attempt, seed, pick, path, walk, carried, rank)
             attempts.append(_outcome(i, st, path, carried))
+            ranks.append(None if start is None else rank)
             if st.accepts(attempts[-1]):
                 break
             if walk is not None and attempt < st.max_restarts:
-                start = "a fresh random population" if pick is None else "the same pick"
                 walk.say(
                     f"stage {i + 1} ({st.name}): its pick is refused (re-test "
                     f"{_retest_line(attempts[-1])}); restart {attempt + 1}/{st.max_restarts} "
-                    f"from {start} with a fresh seed"
+                    f"from {_start_line(st, starts, attempt + 1)} with a fresh seed"
                 )
         # Finished: accepted, or out of restarts (then the nearest attempt's pick goes on).
         if not attempts or not (st.accepts(attempts[-1]) or len(attempts) > st.max_restarts):
             break
         chosen = len(attempts) - 1 if st.accepts(attempts[-1]) else st.nearest(attempts)
+        chosen_start = _start_of(st, starts, chosen)[1]
+        carried = chosen_start.learned if chosen_start is not None else {}
         if walk is not None and len(attempts) > 1:
-            _write_attempts(st, attempts, chosen)
+            _write_attempts(st, attempts, chosen, ranks)
             if chosen != len(attempts) - 1:
                 walk.say(f"stage {i + 1} ({st.name}): out of restarts; attempt {chosen + 1} "
                          f"of {len(attempts)} came nearest and goes on")  # fmt: skip
@@ -1399,6 +1423,53 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
                              f"{rest} later stages are skipped")  # fmt: skip
                 break
     return outcomes
+
+
+def _starts(
+    recipe: Recipe, i: int, outcomes: Sequence[StageOutcome]
+) -> list[tuple[int, StageOutcome]]:
+    """Where stage `i`'s attempts may start, each with its rank in the previous re-test.
+
+    The previous stage's pick (rank 0), then its other re-tested candidates that meet its
+    restart tests (`Stage.meets`), in ranking order, each with the gains learned with it.
+    Empty for the first stage.
+    """
+    if not outcomes:
+        return []
+    prev, prev_stage = outcomes[-1], recipe.stages[i - 1]
+    starts = [(0, prev)]
+    sel = prev.path / SELECTION
+    if prev_stage.select_top > 0 and sel.is_file():
+        before = outcomes[-2].learned if len(outcomes) > 1 else {}
+        for rank, entry in enumerate(read_json_object(sel)["ranking"]):
+            c = replace(_as_candidate(prev, entry, before), gate=None, polish=None)
+            if c.pick != prev.pick and prev_stage.meets(c):
+                starts.append((rank, c))
+    return starts
+
+
+def _start_of(
+    st: Stage, starts: Sequence[tuple[int, StageOutcome]], attempt: int
+) -> tuple[int, StageOutcome | None]:
+    """Attempt `attempt`'s start and its rank in the previous stage's re-test (0: the pick).
+
+    ``restart_from="next"`` takes the candidates in turn and the pick once they run out;
+    "same", the pick every time. (0, None) for the first stage: a random population.
+    """
+    if not starts:
+        return 0, None
+    if st.restart_from == "next" and 0 < attempt < len(starts):
+        return starts[attempt]
+    return starts[0]
+
+
+def _start_line(st: Stage, starts: Sequence[tuple[int, StageOutcome]], attempt: int) -> str:
+    rank, start = _start_of(st, starts, attempt)
+    if start is None:
+        return "a fresh random population"
+    if rank == 0:
+        return "the same pick"
+    return f"the previous stage's candidate {rank + 1} (re-test {_retest_line(start)})"
 
 
 def stage_outcomes(
@@ -1432,8 +1503,12 @@ def _train_stage(
     path: Path,
     walk: _Walk,
     learned: Mapping[str, float] | None = None,
+    rank: int = 0,
 ) -> None:
-    """Train (or resume) one attempt of a stage, then re-test its fittest genomes."""
+    """Train (or resume) one attempt of a stage, then re-test its fittest genomes.
+
+    `rank`: the start's rank in the previous stage's re-test (0: its pick).
+    """
     from marta.api import _run_training
     from marta.runs import Run
 
@@ -1462,6 +1537,7 @@ def _train_stage(
             start_record(recipe, seed) | {"seed": cfg.seed}
             if pick is None
             else {"kind": "previous stage's pick", "stage": recipe.stages[i - 1].name}
+            | ({"kind": "previous stage's candidate", "rank": rank + 1} if rank else {})
             | ({"scan": scan["chosen"]} if scan is not None else {})
         )
         extra = {
@@ -1490,10 +1566,14 @@ def _retest_line(o: StageOutcome) -> str:
     return f"{rt['trials_up']}/{rt['trials']} up, dx {rt['mean_dx_m']:.2f} m"
 
 
-def _write_attempts(st: Stage, attempts: list[StageOutcome], chosen: int) -> None:
+def _write_attempts(
+    st: Stage, attempts: list[StageOutcome], chosen: int, ranks: Sequence[int | None]
+) -> None:
     """Write ``attempts.json`` in the stage's first directory.
 
-    Each attempt's verdict and which went on: the report cannot ask `Stage.accepts`.
+    Each attempt's verdict, its start (``start_rank``: 1 for the previous stage's pick, K
+    for its re-test's K-th candidate; absent for a first stage) and which went on: the
+    report cannot ask `Stage.accepts`.
     """
     atomic_write_json(
         attempts[0].path / ATTEMPTS,
@@ -1501,7 +1581,8 @@ def _write_attempts(st: Stage, attempts: list[StageOutcome], chosen: int) -> Non
             "format": ATTEMPTS_FORMAT,
             "attempts": [
                 {"dir": a.path.name, "accepted": st.accepts(a), "retest": a.retest}
-                for a in attempts
+                | ({"start_rank": r + 1} if r is not None else {})
+                for a, r in zip(attempts, ranks, strict=True)
             ],
             "chosen": chosen,
         },
