@@ -144,8 +144,7 @@ def test_tiny_recipe_end_to_end_from_random(tmp_path):
     r = run_cli("walk", "--genome", str(root / "best.json"), "--trials", "1", "--seconds", "1",
                 "--json", check=True)  # fmt: skip
     assert json.loads(r.stdout)["trials"][0]["time_s"] > 0
-    # The report shows every stage.
-    r = run_cli("report", str(root), "--no-video", check=True)
+    # The recipe writes its report (`marta report DIR` rewrites it, with videos).
     page = (root / "report.html").read_text()
     assert "1. explore" in page and "2. walk" in page and "uniform random" in page
     assert "generation 0&#x27;s best" in page or "generation 0's best" in page
@@ -181,16 +180,18 @@ class _StopAt:
 )
 def test_interrupted_recipe_resumes_to_the_identical_result(tmp_path, needle):
     ref = tmp_path / "ref"
-    train_recipe(TINY, ref, seed=9, backend="serial", progress=False, say=_quiet)
+    train_recipe(TINY, ref, seed=9, backend="serial", progress=False, report=False, say=_quiet)
     cut = tmp_path / "cut"
     stop = _StopAt(needle)
     with pytest.raises(KeyboardInterrupt):
-        train_recipe(TINY, cut, seed=9, backend="process", workers=2, progress=False, say=stop)
+        train_recipe(
+            TINY, cut, seed=9, backend="process", workers=2, progress=False, report=False, say=stop
+        )
     assert stop.fired
     assert json.loads((cut / "status.json").read_text())["state"] == "interrupted"
     assert not (cut / "best.json").exists()
-    res = resume_recipe(cut, backend="serial", progress=False, say=_quiet)
-    assert res.seed == 9
+    res = resume_recipe(cut, backend="serial", progress=False, report=False, say=_quiet)
+    assert res.seed == 9 and not (cut / "report.html").exists()  # report=False
     assert _files(cut) == _files(ref)
 
 
@@ -208,7 +209,7 @@ def test_cli_recipe_errors_and_force(tmp_path):
     assert r.returncode == 2 and "not a marta recipe directory" in r.stderr
     assert (foreign / "notes.txt").read_text() == "keep"
     root = tmp_path / "r"
-    train_recipe(TINY, root, seed=1, backend="serial", progress=False, say=_quiet)
+    train_recipe(TINY, root, seed=1, backend="serial", progress=False, report=False, say=_quiet)
     r = run_cli("resume", str(root), "--generations", "5")
     assert r.returncode == 2 and "recipe" in r.stderr
     r = run_cli("resume", str(root), "--json", check=True)  # complete: nothing to redo
@@ -222,7 +223,7 @@ def test_a_stage_restarts_from_a_fresh_random_population_until_its_pick_walks(tm
     explore = replace(TINY.stages[0], max_restarts=2, restart_min_dx_m=100.0, select_by="fitness")
     recipe = replace(TINY, stages=(explore, TINY.stages[1]))
     res = train_recipe(recipe, tmp_path / "r", seed=2, backend="serial", progress=False,
-                       say=_quiet)  # fmt: skip
+                       report=False, say=_quiet)  # fmt: skip
     root = tmp_path / "r"
     dirs = sorted(p.name for p in (root / "stages").iterdir())
     assert dirs == ["01-explore", "01-explore-r1", "01-explore-r2", "02-walk"]
@@ -291,7 +292,9 @@ def test_a_later_stage_restarts_from_the_previous_stages_next_candidates(tmp_pat
     walk = replace(TINY.stages[1], population=4, seconds=1.0, select_top=1, select_trials=1,
                    max_restarts=3, restart_min_dx_m=100.0, restart_from="next")  # fmt: skip
     recipe = replace(TINY, stages=(explore, walk))
-    train_recipe(recipe, tmp_path / "r", seed=2, backend="serial", progress=False, say=_quiet)
+    train_recipe(
+        recipe, tmp_path / "r", seed=2, backend="serial", progress=False, report=False, say=_quiet
+    )
     root = tmp_path / "r"
     ranking = json.loads((root / "stages/01-explore/selection.json").read_text())["ranking"]
     genomes = [list(e["genome"].values()) for e in ranking]
@@ -306,13 +309,16 @@ def test_a_later_stage_restarts_from_the_previous_stages_next_candidates(tmp_pat
     verdicts = json.loads((root / "stages/02-walk/attempts.json").read_text())
     assert [a["start_rank"] for a in verdicts["attempts"]] == [1, 2, 3, 4]
     assert len({c["seed"] for c in cfgs}) == 4
+    run_cli("report", str(root), "--no-video", check=True)
+    page = (root / "report.html").read_text()
+    assert "2. walk (restart 2, from the previous stage's candidate 3)" in page
     # A candidate the explore stage's tests refuse is skipped; once they run out, the pick.
     period = sorted(g[0] for g in genomes)
     short = replace(explore, restart_min_period_s=(period[0] + period[1]) / 2)
     shortest = min(range(4), key=lambda k: genomes[k][0])
     recipe2 = replace(recipe, stages=(short, walk))
     train_recipe(recipe2, tmp_path / "r2", seed=2, backend="serial", progress=False,
-                 say=_quiet)  # fmt: skip
+                 report=False, say=_quiet)  # fmt: skip
     cfgs2 = [json.loads((tmp_path / "r2/stages" / d / "config.json").read_text()) for d in walks]
     expect = [genomes[0]] + [g for k, g in enumerate(genomes) if k not in (0, shortest)]
     expect += [genomes[0]] * (4 - len(expect))
@@ -336,6 +342,16 @@ def test_accepts_needs_a_walking_retest():
     short = replace(st, restart_min_period_s=0.4)
     assert st.accepts(out(4, 1.3, 0.25)) and not short.accepts(out(4, 1.3, 0.25))
     assert short.accepts(out(4, 1.3, 0.4))
+    # A gene outside its allowed range is refused the same way.
+    bent = replace(st, restart_genes={"O_knP": (-1.0, -0.3)})
+    straight, crouched = out(4, 1.3), out(4, 1.3)
+    crouched.pick[7] = -0.5  # O_knP, the knee pitch offset
+    assert bent.accepts(crouched) and not bent.accepts(straight) and st.accepts(straight)
+    assert Stage.from_dict(bent.to_dict()) == bent
+    for bad, msg in (({"O_kn": (-1.0, 0.0)}, "names 'O_kn'; allowed: T, "),
+                     ({"O_knP": (0.0, -1.0)}, r"= \[0.0, -1.0\]; allowed: \[low, high\]")):  # fmt: skip
+        with pytest.raises(MartaInputError, match=msg):
+            stage_config(replace(st, restart_genes=bad), 1, None)
     robust_explore = get_recipe("robust").stages[0]
     assert robust_explore.restart_min_period_s == 0.4
     assert Stage.from_dict(robust_explore.to_dict()) == robust_explore
@@ -347,7 +363,9 @@ def test_a_stage_learns_balance_gains_and_later_stages_keep_them(tmp_path):
     recipe = replace(TINY, stages=(TINY.stages[0], replace(learn, select_top=3, select_trials=1),
                                    after))  # fmt: skip
     root = tmp_path / "r"
-    res = train_recipe(recipe, root, seed=5, backend="serial", progress=False, say=_quiet)
+    res = train_recipe(
+        recipe, root, seed=5, backend="serial", progress=False, report=False, say=_quiet
+    )
     cfg2 = json.loads((root / "stages/02-learn/config.json").read_text())
     x0 = cfg2["optimizer_options"]["x0"]
     assert len(x0) == 11 and cfg2["experiment"]["learn"] == ["kp_pitch", "waist_pitch_kp"]
@@ -376,7 +394,9 @@ def test_a_scan_walks_every_start_value_and_the_fittest_starts_the_stage(tmp_pat
                    select_trials=1)  # fmt: skip
     recipe = replace(TINY, stages=(TINY.stages[0], tune))
     root = tmp_path / "r"
-    res = train_recipe(recipe, root, seed=6, backend="serial", progress=False, say=_quiet)
+    res = train_recipe(
+        recipe, root, seed=6, backend="serial", progress=False, report=False, say=_quiet
+    )
     scan = json.loads((root / "stages/02-tune/scan.json").read_text())
     assert [c["values"] for c in scan["candidates"]] == [
         {"swing_lift": v} for v in (0.0, 0.05, 0.1)
@@ -403,8 +423,10 @@ def test_a_scan_walks_every_start_value_and_the_fittest_starts_the_stage(tmp_pat
     again = tmp_path / "again"
     stop = _StopAt("with cma")
     with pytest.raises(KeyboardInterrupt):
-        train_recipe(recipe, again, seed=6, backend="serial", progress=False, say=stop)
-    resume_recipe(again, backend="serial", progress=False, say=_quiet)
+        train_recipe(
+            recipe, again, seed=6, backend="serial", progress=False, report=False, say=stop
+        )
+    resume_recipe(again, backend="serial", progress=False, report=False, say=_quiet)
     assert _files(again) == _files(root)
 
 
@@ -481,7 +503,7 @@ def test_a_gated_recipe_ends_at_the_first_pick_that_passes_its_gate(tmp_path, mo
     fake = _FakeBar(set())
     monkeypatch.setattr(robustness, "check_bar", fake)
     res = train_recipe(gated, tmp_path / "all", seed=4, backend="serial", progress=False,
-                       say=_quiet)  # fmt: skip
+                       report=False, say=_quiet)  # fmt: skip
     # No pick passed: both stages ran, each gated once on the same off-bar trials.
     assert [c[1:] for c in fake.calls] == [gate_settings(4)] * 2
     assert [o.gate is not None for o in res.stages] == [True, True]
@@ -492,7 +514,9 @@ def test_a_gated_recipe_ends_at_the_first_pick_that_passes_its_gate(tmp_path, mo
     monkeypatch.setattr(robustness, "check_bar", fake)
     lines: list[str] = []
     root = tmp_path / "stop"
-    res = train_recipe(gated, root, seed=4, backend="serial", progress=False, say=lines.append)
+    res = train_recipe(
+        gated, root, seed=4, backend="serial", progress=False, report=False, say=lines.append
+    )
     assert len(fake.calls) == 1 and [o.name for o in res.stages] == ["explore"]
     assert not (root / "stages/02-walk").exists()
     assert any("1 later stages are skipped" in m for m in lines)
@@ -505,7 +529,7 @@ def test_a_gated_recipe_ends_at_the_first_pick_that_passes_its_gate(tmp_path, mo
     # Read back and resumed, the directory says the same and walks no gate again.
     recipe, seed, outs = stage_outcomes(root)
     assert [o.name for o in outs] == ["explore"] and outs[0].gate == gate
-    again = resume_recipe(root, backend="serial", progress=False, say=_quiet)
+    again = resume_recipe(root, backend="serial", progress=False, report=False, say=_quiet)
     assert len(fake.calls) == 1 and again.chosen == 0 and again.best == res.best
     run_cli("report", str(root), "--no-video", check=True)
     assert "gate (bar items)" in (root / "report.html").read_text()
@@ -521,7 +545,9 @@ def test_a_gate_over_several_candidates_picks_the_first_that_passes(tmp_path, mo
     fake = _FakeBar(set())
     monkeypatch.setattr(robustness, "check_bar", fake)
     root = tmp_path / "none"
-    res = train_recipe(gated, root, seed=4, backend="serial", progress=False, say=_quiet)
+    res = train_recipe(
+        gated, root, seed=4, backend="serial", progress=False, report=False, say=_quiet
+    )
     ranking = json.loads((root / "stages/01-explore/selection.json").read_text())["ranking"]
     genes = [list(r["genome"].values()) for r in ranking]
     assert len(genes) == 3 and len({g[0] for g in genes}) == 3
@@ -535,7 +561,9 @@ def test_a_gate_over_several_candidates_picks_the_first_that_passes(tmp_path, mo
     fake = _FakeBar({genes[1][0]})
     monkeypatch.setattr(robustness, "check_bar", fake)
     root = tmp_path / "second"
-    res = train_recipe(gated, root, seed=4, backend="serial", progress=False, say=_quiet)
+    res = train_recipe(
+        gated, root, seed=4, backend="serial", progress=False, report=False, say=_quiet
+    )
     assert [c[0] for c in fake.calls] == [genes[0][0], genes[1][0]]
     assert [o.name for o in res.stages] == ["explore"] and res.stages[0].pick == genes[1]
     assert res.stages[0].retest["trials_up"] == ranking[1]["trials_up"]
@@ -561,7 +589,7 @@ def test_a_gated_recipe_refuses_bad_gate_top_before_anything_runs(tmp_path):
         bad = replace(TINY, stages=(replace(TINY.stages[0], gate=True, gate_top=top),
                                     TINY.stages[1]))  # fmt: skip
         with pytest.raises(MartaInputError, match=r"stage explore: gate_top = .*allowed: 1-3"):
-            train_recipe(bad, tmp_path / "r", seed=1, progress=False, say=_quiet)
+            train_recipe(bad, tmp_path / "r", seed=1, progress=False, report=False, say=_quiet)
         assert not (tmp_path / "r").exists()
 
 
@@ -601,7 +629,9 @@ def test_polish_walks_each_multiplier_and_hands_the_best_gains_to_the_gate(tmp_p
     fake = _KdBar()
     monkeypatch.setattr(robustness, "check_bar", fake)
     root = tmp_path / "r"
-    res = train_recipe(POLISHED, root, seed=6, backend="serial", progress=False, say=_quiet)
+    res = train_recipe(
+        POLISHED, root, seed=6, backend="serial", progress=False, report=False, say=_quiet
+    )
     base = fake.calls[0][0]
     pseed, gseed = polish_settings(6, 1)[0], gate_settings(6)[0]
     # Three combinations on the polish's trials (unchanged first), then the gate on its own.
@@ -675,7 +705,7 @@ def test_bad_polish_is_refused_before_anything_runs(tmp_path):
     ):
         recipe = replace(POLISHED, stages=(POLISHED.stages[0], replace(walk, **bad)))
         with pytest.raises(MartaInputError, match=msg):
-            train_recipe(recipe, tmp_path / "r", seed=1, progress=False, say=_quiet)
+            train_recipe(recipe, tmp_path / "r", seed=1, progress=False, report=False, say=_quiet)
         assert not (tmp_path / "r").exists()
     assert Stage.from_dict(json.loads(json.dumps(walk.to_dict()))) == walk
 
@@ -684,7 +714,7 @@ def test_a_gated_recipe_refuses_bad_gate_trials_before_anything_runs(tmp_path):
     gated = replace(TINY, stages=(TINY.stages[0], replace(TINY.stages[1], gate=True)))
     with pytest.raises(MartaInputError, match="gate_trials = 0; allowed: 1-1000"):
         train_recipe(replace(gated, gate_trials=0), tmp_path / "r", seed=1, progress=False,
-                     say=_quiet)  # fmt: skip
+                     report=False, say=_quiet)  # fmt: skip
     assert not (tmp_path / "r").exists()
 
 
@@ -694,7 +724,7 @@ def test_a_real_gate_walks_the_bars_items_on_the_recipes_own_trials(tmp_path):
         TINY, stages=(TINY.stages[0], replace(TINY.stages[1], gate=True)), gate_trials=1
     )
     res = train_recipe(recipe, tmp_path / "r", seed=5, backend="process", workers=2,
-                       progress=False, say=_quiet)  # fmt: skip
+                       progress=False, report=False, say=_quiet)  # fmt: skip
     gate = res.stages[1].gate
     assert gate is not None and res.stages[0].gate is None
     trial_seed, layouts = gate_settings(5)

@@ -115,6 +115,9 @@ class Stage:
         restart_min_period_s: Least gait period `T` of the pick [s] (0: any). The thesis's
             FF1 drove its GA to steps of T = 0.1 s; a 0.25 s shuffle that walks a metre
             passes the other two tests, and no later stage lengthened it (RESULTS §21).
+        restart_genes: Allowed ranges of some of the pick's genes, e.g.
+            ``{"O_knP": (-1.0, -0.3)}`` [rad or s, as the gene]: a pick outside any is
+            refused like a shuffle (empty: none asked).
         restart_from: Where a later stage's restart starts: "same" (the previous stage's
             pick again, with a fresh seed) or "next" (restart K from the previous stage's
             K-th re-tested candidate after its pick, in its ranking, among those that meet
@@ -169,6 +172,7 @@ class Stage:
     restart_min_up: float = 0.5
     restart_min_dx_m: float = 0.5
     restart_min_period_s: float = 0.0
+    restart_genes: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     restart_from: str = "same"
     learn: tuple[str, ...] = ()
     scan: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
@@ -205,9 +209,11 @@ class Stage:
 
         rt = outcome.retest
         assert rt is not None
+        genes = dict(zip(GENE_NAMES, outcome.pick, strict=True))
         return (
             rt["trials_up"] >= self.restart_min_up * rt["trials"]
-            and outcome.pick[GENE_NAMES.index("T")] >= self.restart_min_period_s
+            and genes["T"] >= self.restart_min_period_s
+            and all(lo <= genes[n] <= hi for n, (lo, hi) in self.restart_genes.items())
         )
 
     def nearest(self, attempts: Sequence[StageOutcome]) -> int:
@@ -247,6 +253,7 @@ class Stage:
             "restart_min_up": self.restart_min_up,
             "restart_min_dx_m": self.restart_min_dx_m,
             "restart_min_period_s": self.restart_min_period_s,
+            "restart_genes": {k: list(v) for k, v in self.restart_genes.items()},
             "restart_from": self.restart_from,
             "learn": list(self.learn),
             "scan": {k: list(v) for k, v in self.scan.items()},
@@ -262,9 +269,11 @@ class Stage:
         """Inverse of `to_dict` (a recipe.json from before `learn` or `scan` reads as none)."""
         scan = {str(k): tuple(float(x) for x in v) for k, v in (d.get("scan") or {}).items()}
         polish = {str(k): tuple(float(x) for x in v) for k, v in (d.get("polish") or {}).items()}
+        genes = {str(k): (float(v[0]), float(v[1]))
+                 for k, v in (d.get("restart_genes") or {}).items()}  # fmt: skip
         return cls(**{**d, "options": dict(d.get("options") or {}),
                       "learn": tuple(d.get("learn") or ()), "scan": scan,
-                      "polish": polish})  # fmt: skip
+                      "polish": polish, "restart_genes": genes})  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -554,6 +563,23 @@ def stage_config(
         raise MartaInputError(
             f"stage {stage.name}: select_by = {stage.select_by!r}; allowed: trials_up, fitness"
         )
+    from marta.control.tfs import GENE_NAMES
+
+    for name, rng in stage.restart_genes.items():
+        if name not in GENE_NAMES:
+            raise MartaInputError(
+                f"stage {stage.name}: restart_genes names {name!r}; allowed: "
+                f"{', '.join(GENE_NAMES)}"
+            )
+        if (
+            len(rng) != 2
+            or not (math.isfinite(rng[0]) and math.isfinite(rng[1]))
+            or (rng[0] > rng[1])
+        ):
+            raise MartaInputError(
+                f"stage {stage.name}: restart_genes {name!r} = {list(rng)}; allowed: "
+                "[low, high], finite, low <= high"
+            )
     if stage.restart_from not in ("same", "next"):
         raise MartaInputError(
             f"stage {stage.name}: restart_from = {stage.restart_from!r}; allowed: same, next"
@@ -1612,6 +1638,7 @@ def run_recipe(
     force: bool = False,
     progress: bool = True,
     say: Say,
+    report: bool = True,
 ) -> RecipeResult:
     """Run (or, with `recipe` None, resume) a recipe in `root`.
 
@@ -1623,6 +1650,8 @@ def run_recipe(
         force: Replace an existing recipe directory.
         progress: Progress bars on stderr.
         say: Where the one-line announcements go.
+        report: Write ``report.html`` and each stage's page at the end (about 3 s of
+            replay and plotting per stage; `marta report DIR` writes them later).
 
     Raises:
         MartaInputError: a bad recipe, seed or directory, or a directory held by another
@@ -1699,10 +1728,11 @@ def run_recipe(
                 )
                 bar_doc = res.to_dict()
                 say(res.summary())
-        from marta.reporting.recipe import write_recipe_report
+        if report:
+            from marta.reporting.recipe import write_recipe_report
 
-        say(f"writing {root / 'report.html'} (`marta report {root}` adds the videos)")
-        write_recipe_report(root, video=False, quiet=True)
+            say(f"writing {root / 'report.html'} (`marta report {root}` adds the videos)")
+            write_recipe_report(root, video=False, quiet=True)
     except KeyboardInterrupt:
         _write_status(root, "interrupted", current)
         lock.release()
@@ -1730,6 +1760,7 @@ def train_recipe(
     force: bool = False,
     progress: bool = True,
     say: Say | None = None,
+    report: bool = True,
 ) -> RecipeResult:
     """Run a staged recipe from a random population into `out` (``marta train --recipe``).
 
@@ -1743,6 +1774,7 @@ def train_recipe(
         force: Replace an existing recipe directory at `out`.
         progress: Show progress on stderr.
         say: Where the one-line announcements go (None: stderr).
+        report: Write ``report.html`` at the end (`run_recipe`).
 
     Raises:
         MartaInputError: an unknown recipe, a bad seed or an unusable `out`.
@@ -1751,9 +1783,8 @@ def train_recipe(
 
     execution = Execution(backend, workers, ray_address)
     rec = get_recipe(recipe) if isinstance(recipe, str) else recipe
-    return run_recipe(
-        out, rec, seed, execution=execution, force=force, progress=progress, say=say or _stderr
-    )
+    return run_recipe(out, rec, seed, execution=execution, force=force, progress=progress,
+                      say=say or _stderr, report=report)  # fmt: skip
 
 
 def resume_recipe(
@@ -1764,6 +1795,7 @@ def resume_recipe(
     ray_address: str | None = None,
     progress: bool = True,
     say: Say | None = None,
+    report: bool = True,
 ) -> RecipeResult:
     """Continue a recipe directory to exactly the result of an uninterrupted recipe.
 
@@ -1774,6 +1806,7 @@ def resume_recipe(
         ray_address: An existing Ray cluster.
         progress: Show progress on stderr.
         say: Where the one-line announcements go (None: stderr).
+        report: Write ``report.html`` at the end (`run_recipe`).
 
     Raises:
         MartaInputError: not a recipe directory, held by another process, or a stage that
@@ -1787,4 +1820,5 @@ def resume_recipe(
         warn := kernels_changed(read_json_object(Path(path) / RECIPE).get("versions"))
     ):
         (say or _stderr)(warn)
-    return run_recipe(path, execution=execution, progress=progress, say=say or _stderr)
+    return run_recipe(path, execution=execution, progress=progress, say=say or _stderr,
+                      report=report)  # fmt: skip

@@ -53,9 +53,10 @@ _FOOT_COLOURS = {"left": "#1f77b4", "right": "#d62728"}
 _DPI = 100
 
 
-def _new_figure(width_in: float, height_in: float) -> Figure:
-    """Return a constrained-layout figure attached to its own Agg canvas."""
-    fig = Figure(figsize=(width_in, height_in), dpi=_DPI, layout="constrained")
+def _new_figure(width_in: float, height_in: float, *, constrained: bool = True) -> Figure:
+    """Return a figure attached to its own Agg canvas (constrained layout by default)."""
+    fig = Figure(figsize=(width_in, height_in), dpi=_DPI,
+                 layout="constrained" if constrained else None)  # fmt: skip
     FigureCanvasAgg(fig)
     return fig
 
@@ -311,7 +312,12 @@ def plot_joint_tracking(
     target = np.degrees(np.asarray(log["targets"], dtype=float))
 
     nrows = math.ceil(len(shown) / ncols)
-    fig = _new_figure(12.0, 0.6 + 2.1 * nrows)
+    height = 0.6 + 2.1 * nrows
+    # Fixed margins, not constrained layout: a grid of equal panels needs no solver, and
+    # the solver's text measuring was half of this plot's time (about 1 s of ~2).
+    fig = _new_figure(12.0, height, constrained=False)
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.45 / height, top=1.0 - 0.75 / height,
+                        wspace=0.22, hspace=0.32)  # fmt: skip
     axes = np.atleast_1d(fig.subplots(nrows, ncols, sharex=True, squeeze=False)).ravel()
     for ax, name in zip(axes, shown, strict=False):
         j = index[name]
@@ -329,7 +335,7 @@ def plot_joint_tracking(
             column[-1].set_xlabel("time [s]")
             column[-1].tick_params(labelbottom=True)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside upper right", ncols=2)
+    fig.legend(handles, labels, loc="upper right", ncols=2)
     fig.suptitle(title, fontsize="large")
     return _save(fig, out_path)
 

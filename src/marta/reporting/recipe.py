@@ -160,6 +160,9 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             polish = read_json_object(path / "polish.json", required=False) or None
             name = f"{idx + 1}. {spec['name']}" + (f" (restart {k})" if k else "")
             if verdicts is not None and k < len(verdicts["attempts"]):
+                rank = int(verdicts["attempts"][k].get("start_rank", 1))
+                if rank > 1:  # Stage.restart_from "next": another of the previous re-test's
+                    name = name[:-1] + f", from the previous stage's candidate {rank})"
                 refused = not verdicts["attempts"][k]["accepted"]
                 went_on = k == int(verdicts["chosen"])
             else:  # a later attempt exists: this one's pick was refused (`Stage.accepts`)
@@ -237,8 +240,10 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
         retest = (
             f"{top['trials_up']}/{top['trials']} up, dx {top['mean_dx_m']:.2f} m" if top else "-"
         )
-        if s["refused"]:  # the period is one of the reasons (Stage.restart_min_period_s)
+        if s["refused"]:  # the period and genes are reasons too (Stage.restart_min_period_s)
             period = f", T {top['genome']['T']:.2f} s" if top else ""
+            for n in st.get("restart_genes") or {}:  # Stage.restart_genes
+                period += f", {n} {top['genome'][n]:.2f}" if top else ""
             retest += f"{period}; refused, " + (
                 "restarted" if s["restarted"] else "out of restarts"
             )
