@@ -54,12 +54,17 @@ def _quiet(msg: str) -> None:
 
 
 def _files(root: Path) -> dict[str, str]:
-    """Every result file's content, wall-clock fields dropped (they differ between runs)."""
+    """Every result file's content, wall-clock fields dropped (they differ between runs).
+
+    The reports' files are left out: a recipe may be run with ``report=False``.
+    """
     out = {}
     for p in sorted(root.rglob("*")):
         if p.is_dir() or p.name in (".marta.lock", "status.json"):
             continue
         rel = p.relative_to(root).as_posix()
+        if rel.startswith("figures/") or "/figures/" in rel:
+            continue
         if p.suffix == ".csv":
             rows = list(csv.DictReader(p.open()))
             for r in rows:
@@ -311,7 +316,7 @@ def test_a_later_stage_restarts_from_the_previous_stages_next_candidates(tmp_pat
     assert len({c["seed"] for c in cfgs}) == 4
     run_cli("report", str(root), "--no-video", check=True)
     page = (root / "report.html").read_text()
-    assert "2. walk (restart 2, from the previous stage's candidate 3)" in page
+    assert "2. walk (restart 2, from the previous stage&#x27;s candidate 3)" in page
     # A candidate the explore stage's tests refuse is skipped; once they run out, the pick.
     period = sorted(g[0] for g in genomes)
     short = replace(explore, restart_min_period_s=(period[0] + period[1]) / 2)
@@ -347,9 +352,16 @@ def test_accepts_needs_a_walking_retest():
     straight, crouched = out(4, 1.3), out(4, 1.3)
     crouched.pick[7] = -0.5  # O_knP, the knee pitch offset
     assert bent.accepts(crouched) and not bent.accepts(straight) and st.accepts(straight)
+    assert bent.refusal(straight) == "O_knP 0.000 outside [-1, -0.3]" and not bent.refusal(crouched)
+    assert (
+        short.refusal(out(1, 0.2, 0.25)) == "up in 1/4 < 0.5; dx 0.20 m < 0.5 m; T 0.25 s < 0.4 s"
+    )
     assert Stage.from_dict(bent.to_dict()) == bent
-    for bad, msg in (({"O_kn": (-1.0, 0.0)}, "names 'O_kn'; allowed: T, "),
-                     ({"O_knP": (0.0, -1.0)}, r"= \[0.0, -1.0\]; allowed: \[low, high\]")):  # fmt: skip
+    bad_ranges = (
+        ({"O_kn": (-1.0, 0.0)}, "names 'O_kn'; allowed: T, "),
+        ({"O_knP": (0.0, -1.0)}, r"= \[0.0, -1.0\]; allowed: \[low, high\]"),
+    )
+    for bad, msg in bad_ranges:
         with pytest.raises(MartaInputError, match=msg):
             stage_config(replace(st, restart_genes=bad), 1, None)
     robust_explore = get_recipe("robust").stages[0]
@@ -394,9 +406,7 @@ def test_a_scan_walks_every_start_value_and_the_fittest_starts_the_stage(tmp_pat
                    select_trials=1)  # fmt: skip
     recipe = replace(TINY, stages=(TINY.stages[0], tune))
     root = tmp_path / "r"
-    res = train_recipe(
-        recipe, root, seed=6, backend="serial", progress=False, report=False, say=_quiet
-    )
+    res = train_recipe(recipe, root, seed=6, backend="serial", progress=False, say=_quiet)
     scan = json.loads((root / "stages/02-tune/scan.json").read_text())
     assert [c["values"] for c in scan["candidates"]] == [
         {"swing_lift": v} for v in (0.0, 0.05, 0.1)

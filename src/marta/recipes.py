@@ -216,6 +216,26 @@ class Stage:
             and all(lo <= genes[n] <= hi for n, (lo, hi) in self.restart_genes.items())
         )
 
+    def refusal(self, outcome: StageOutcome) -> str:
+        """Which restart tests a pick fails, in words ("" when it meets them all)."""
+        from marta.control.tfs import GENE_NAMES
+
+        rt = outcome.retest
+        if rt is None:
+            return "no re-test"
+        genes = dict(zip(GENE_NAMES, outcome.pick, strict=True))
+        why = []
+        if rt["trials_up"] < self.restart_min_up * rt["trials"]:
+            why.append(f"up in {rt['trials_up']}/{rt['trials']} < {self.restart_min_up:g}")
+        if rt["mean_dx_m"] < self.restart_min_dx_m:
+            why.append(f"dx {rt['mean_dx_m']:.2f} m < {self.restart_min_dx_m:g} m")
+        if genes["T"] < self.restart_min_period_s:
+            why.append(f"T {genes['T']:.2f} s < {self.restart_min_period_s:g} s")
+        for n, (lo, hi) in self.restart_genes.items():
+            if not lo <= genes[n] <= hi:
+                why.append(f"{n} {genes[n]:.3f} outside [{lo:g}, {hi:g}]")
+        return "; ".join(why)
+
     def nearest(self, attempts: Sequence[StageOutcome]) -> int:
         """Which attempt's pick goes on when none was accepted (out of restarts).
 
@@ -1410,8 +1430,9 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
                 break
             if walk is not None and attempt < st.max_restarts:
                 walk.say(
-                    f"stage {i + 1} ({st.name}): its pick is refused (re-test "
-                    f"{_retest_line(attempts[-1])}); restart {attempt + 1}/{st.max_restarts} "
+                    f"stage {i + 1} ({st.name}): its pick is refused ("
+                    f"{st.refusal(attempts[-1])}; re-test {_retest_line(attempts[-1])}); "
+                    f"restart {attempt + 1}/{st.max_restarts} "
                     f"from {_start_line(st, starts, attempt + 1)} with a fresh seed"
                 )
         # Finished: accepted, or out of restarts (then the nearest attempt's pick goes on).
