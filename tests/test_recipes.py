@@ -366,6 +366,7 @@ def test_accepts_needs_a_walking_retest():
             stage_config(replace(st, restart_genes=bad), 1, None)
     robust_explore = get_recipe("robust").stages[0]
     assert robust_explore.restart_min_period_s == 0.4
+    assert robust_explore.restart_genes == {"O_knP": (-1.0, -0.3)}  # bent knees (RESULTS §24)
     assert Stage.from_dict(robust_explore.to_dict()) == robust_explore
 
 

@@ -373,6 +373,12 @@ _GA_EXPLORE = replace(
     # stander); the walk and robust stages kept its period and passed 2 of 6 gate items.
     # Seeds 1 and 2's explore picks had T 0.74 and 0.59 s, the shipped gait 0.60 s.
     restart_min_period_s=0.4,
+    # Bent knees (O_knP <= -0.3 rad, about 17 deg): seed 4's GA handed on a straight-legged
+    # walker (O_knP -0.016) whose walk and robust stages walked 2.6-4.0 m in 35 s on the
+    # gates' flat floors; restarted on this test, its walk pick walked 6.84 m there (3.13 m
+    # in 20 s on its re-test, against 1.42). Seeds 1-3's accepted picks bent them by
+    # -0.58 to -0.90 rad, as every shipped gait does (-0.45 to -0.88) (RESULTS §24).
+    restart_genes={"O_knP": (-1.0, -0.3)},
 )
 
 
@@ -498,8 +504,8 @@ RECIPES: dict[str, Recipe] = {
     "robust": _robust(
         "robust",
         _GA_EXPLORE,
-        "random population -> the thesis's GA, restarted until its pick walks -> CMA-ES "
-        "walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
+        "random population -> the thesis's GA, restarted until its pick walks on bent knees -> "
+        "CMA-ES walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
         "clearance and the floor feed-forward learned from a scanned start, on five bump "
         "layouts (ROBUST-O) -> the same on twice the trials, its pick's ankle gains "
         "polished on the bar's items off the bar; every stage from the second gated, ending "
