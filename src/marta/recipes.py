@@ -187,13 +187,13 @@ class Stage:
 
         With restarts allowed, the pick must have stayed up in at least `restart_min_up`
         of its re-test trials (of its own trials without a re-test), walked at least
-        `restart_min_dx_m` on average, and have a period `T` of at least
-        `restart_min_period_s`.
+        `restart_min_dx_m` on average, have a period `T` of at least
+        `restart_min_period_s` and genes within `restart_genes`.
         """
         return self.max_restarts == 0 or self.meets(outcome)
 
     def meets(self, outcome: StageOutcome) -> bool:
-        """Whether a pick meets the restart tests: survival, distance and period.
+        """Whether a pick meets the restart tests: survival, distance, period and genes.
 
         False without a re-test. Unlike `accepts`, whatever `max_restarts` is: a later
         stage restarting ``from "next"`` asks it of this stage's other candidates.
@@ -204,7 +204,7 @@ class Stage:
         return self._stays_up_and_steps(outcome) and rt["mean_dx_m"] >= self.restart_min_dx_m
 
     def _stays_up_and_steps(self, outcome: StageOutcome) -> bool:
-        """`accepts`'s survival and period tests (its re-test must exist)."""
+        """`accepts`'s survival, period and gene tests (its re-test must exist)."""
         from marta.control.tfs import GENE_NAMES
 
         rt = outcome.retest
@@ -239,7 +239,7 @@ class Stage:
     def nearest(self, attempts: Sequence[StageOutcome]) -> int:
         """Which attempt's pick goes on when none was accepted (out of restarts).
 
-        The farthest-walking of those whose re-test met the survival and period tests,
+        The farthest-walking of those whose re-test met the survival, period and gene tests,
         else the farthest-walking of all: a restart is another draw, not a better one, so
         the last attempt has no claim of its own.
         """

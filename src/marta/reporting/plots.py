@@ -314,7 +314,7 @@ def plot_joint_tracking(
     nrows = math.ceil(len(shown) / ncols)
     height = 0.6 + 2.1 * nrows
     # Fixed margins, not constrained layout: a grid of equal panels needs no solver, and
-    # the solver's text measuring was half of this plot's time (about 1 s of ~2).
+    # the solver's text measuring was about 40 % of this plot's time (3.4 -> 1.9 s).
     fig = _new_figure(12.0, height, constrained=False)
     fig.subplots_adjust(left=0.06, right=0.99, bottom=0.45 / height, top=1.0 - 0.75 / height,
                         wspace=0.22, hspace=0.32)  # fmt: skip

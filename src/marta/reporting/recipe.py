@@ -158,11 +158,15 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             scan = read_json_object(path / "scan.json", required=False) or None
             gate = read_json_object(path / "gate.json", required=False) or None
             polish = read_json_object(path / "polish.json", required=False) or None
-            name = f"{idx + 1}. {spec['name']}" + (f" (restart {k})" if k else "")
+            name = f"{idx + 1}. {spec['name']}"
+            rank = 1  # where the attempt started: 1, the previous stage's pick
             if verdicts is not None and k < len(verdicts["attempts"]):
                 rank = int(verdicts["attempts"][k].get("start_rank", 1))
-                if rank > 1:  # Stage.restart_from "next": another of the previous re-test's
-                    name = name[:-1] + f", from the previous stage's candidate {rank})"
+            if k:  # Stage.restart_from "next" starts from another of the previous re-test's
+                name += f" (restart {k}" + (
+                    f", from the previous stage's candidate {rank})" if rank > 1 else ")"
+                )
+            if verdicts is not None and k < len(verdicts["attempts"]):
                 refused = not verdicts["attempts"][k]["accepted"]
                 went_on = k == int(verdicts["chosen"])
             else:  # a later attempt exists: this one's pick was refused (`Stage.accepts`)
