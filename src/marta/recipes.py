@@ -198,43 +198,38 @@ class Stage:
         False without a re-test. Unlike `accepts`, whatever `max_restarts` is: a later
         stage restarting ``from "next"`` asks it of this stage's other candidates.
         """
-        rt = outcome.retest
-        if rt is None:
-            return False
-        return self._stays_up_and_steps(outcome) and rt["mean_dx_m"] >= self.restart_min_dx_m
+        return outcome.retest is not None and not self._failed(outcome)
 
     def _stays_up_and_steps(self, outcome: StageOutcome) -> bool:
         """`accepts`'s survival, period and gene tests (its re-test must exist)."""
+        return all(test == "dx" for test, _ in self._failed(outcome))
+
+    def refusal(self, outcome: StageOutcome) -> str:
+        """Which restart tests a pick fails, in words ("" when it meets them all)."""
+        if outcome.retest is None:
+            return "no re-test"
+        return "; ".join(why for _, why in self._failed(outcome))
+
+    def _failed(self, outcome: StageOutcome) -> list[tuple[str, str]]:
+        """The restart tests a re-tested pick fails: (test, why) pairs, in one place."""
         from marta.control.tfs import GENE_NAMES
 
         rt = outcome.retest
         assert rt is not None
         genes = dict(zip(GENE_NAMES, outcome.pick, strict=True))
-        return (
-            rt["trials_up"] >= self.restart_min_up * rt["trials"]
-            and genes["T"] >= self.restart_min_period_s
-            and all(lo <= genes[n] <= hi for n, (lo, hi) in self.restart_genes.items())
-        )
-
-    def refusal(self, outcome: StageOutcome) -> str:
-        """Which restart tests a pick fails, in words ("" when it meets them all)."""
-        from marta.control.tfs import GENE_NAMES
-
-        rt = outcome.retest
-        if rt is None:
-            return "no re-test"
-        genes = dict(zip(GENE_NAMES, outcome.pick, strict=True))
-        why = []
+        failed = []
         if rt["trials_up"] < self.restart_min_up * rt["trials"]:
-            why.append(f"up in {rt['trials_up']}/{rt['trials']} < {self.restart_min_up:g}")
+            failed.append(
+                ("up", f"up in {rt['trials_up']}/{rt['trials']} < {self.restart_min_up:g}")
+            )
         if rt["mean_dx_m"] < self.restart_min_dx_m:
-            why.append(f"dx {rt['mean_dx_m']:.2f} m < {self.restart_min_dx_m:g} m")
+            failed.append(("dx", f"dx {rt['mean_dx_m']:.2f} m < {self.restart_min_dx_m:g} m"))
         if genes["T"] < self.restart_min_period_s:
-            why.append(f"T {genes['T']:.2f} s < {self.restart_min_period_s:g} s")
+            failed.append(("T", f"T {genes['T']:.2f} s < {self.restart_min_period_s:g} s"))
         for n, (lo, hi) in self.restart_genes.items():
             if not lo <= genes[n] <= hi:
-                why.append(f"{n} {genes[n]:.3f} outside [{lo:g}, {hi:g}]")
-        return "; ".join(why)
+                failed.append((n, f"{n} {genes[n]:.3f} outside [{lo:g}, {hi:g}]"))
+        return failed
 
     def nearest(self, attempts: Sequence[StageOutcome]) -> int:
         """Which attempt's pick goes on when none was accepted (out of restarts).
