@@ -1478,16 +1478,17 @@ def _starts(
 ) -> list[tuple[int, StageOutcome]]:
     """Where stage `i`'s attempts may start, each with its rank in the previous re-test.
 
-    The previous stage's pick (rank 0), then its other re-tested candidates that meet its
-    restart tests (`Stage.meets`), in ranking order, each with the gains learned with it.
-    Empty for the first stage.
+    The previous stage's pick (rank 0), then, for a stage that restarts ``from "next"``,
+    its other re-tested candidates that meet its restart tests (`Stage.meets`), in ranking
+    order, each with the gains learned with it. Empty for the first stage.
     """
     if not outcomes:
         return []
-    prev, prev_stage = outcomes[-1], recipe.stages[i - 1]
+    prev, prev_stage, st = outcomes[-1], recipe.stages[i - 1], recipe.stages[i]
     starts = [(0, prev)]
     sel = prev.path / SELECTION
-    if prev_stage.select_top > 0 and sel.is_file():
+    wanted = st.restart_from == "next" and st.max_restarts > 0  # else only the pick is used
+    if wanted and prev_stage.select_top > 0 and sel.is_file():
         before = outcomes[-2].learned if len(outcomes) > 1 else {}
         for rank, entry in enumerate(read_json_object(sel)["ranking"]):
             c = replace(_as_candidate(prev, entry, before), gate=None, polish=None)
