@@ -1,12 +1,12 @@
-"""What changing a gait's balance gains or genes does to 5 mm bumps, the flat floor and the gate.
+"""What changing a gait's gains or genes does to 5 mm bumps, the flat floor and the gate.
 
-Each variant changes the gait's balance gains or TFS genes (``kd_roll=x2``: twice its
-value; ``kd_roll=0.12``: that value; ``T=x0.9``: a 10 % shorter period; several,
-comma-separated). Every variant walks ``--trials`` 20 s trials on each 5 mm bump layout of
-``--layouts`` (none the bar's) and on the flat floor (35 s), trial seed ``--seed``; with
-``--slope DIR``, also ``--slope-trials`` trials on a 3 deg slope rising that way; with
-``--gate SEED`` it also walks the gate of recipe seed SEED (`marta.recipes.gate_settings`:
-the bar's items on the recipe's own trials).
+Each variant changes the gait's balance gains, its waist pitch kp (``waist_pitch_kp``) or
+its TFS genes (``kd_roll=x2``: twice its value; ``kd_roll=0.12``: that value; ``T=x0.9``: a
+10 % shorter period; several, comma-separated). Every variant walks ``--trials`` 20 s
+trials on each 5 mm bump layout of ``--layouts`` (none the bar's) and on the flat floor
+(35 s), trial seed ``--seed``; with ``--slope DIR``, also ``--slope-trials`` trials on a
+3 deg slope rising that way; with ``--gate SEED`` it also walks the gate of recipe seed
+SEED (`marta.recipes.gate_settings`: the bar's items on the recipe's own trials).
 
     python scripts/gain_probe.py runs/recipe10/robust_s2b/best.json base kd_roll=x2 \
         --layouts 620-639 --seed 5151 --out runs/probe/kd_roll_s2.json
@@ -39,26 +39,28 @@ def _changed(old: float, value: str) -> float:
 
 
 def variant(g: Gait, tag: str) -> Gait:
-    """`g` with the balance gains and TFS genes `tag` names changed ("base": none)."""
+    """`g` with the balance gains, waist gain and TFS genes `tag` names changed ("base": none)."""
     if tag == "base":
         return g
     c = g.experiment.controller
-    b, kw = c.balance, {}
+    b, kw, waist = c.balance, {}, {}
     genome = g.genome.copy()
     for part in tag.split(","):
         name, _, value = part.partition("=")
         if name in GENE_NAMES and value:  # a TFS gene (thesis Table 6), e.g. T=x0.9
             i = GENE_NAMES.index(name)
             genome[i] = _changed(genome[i], value)
+        elif name == "waist_pitch_kp" and value:  # the learnable waist gain (kp only)
+            waist[name] = _changed(c.waist.gain("waist_pitch")[0], value)
         elif hasattr(b, name) and value:
             kw[name] = _changed(getattr(b, name), value)
         else:
             raise SystemExit(
-                f"variant {tag!r}: expected NAME=xM or NAME=VALUE (balance gains, TFS genes)"
+                f"variant {tag!r}: expected NAME=xM or NAME=VALUE (balance gains, "
+                "waist_pitch_kp, TFS genes)"
             )
-    bal = replace(b, **kw)
-    exp = replace(g.experiment, controller=replace(c, balance=bal))
-    return replace(g, experiment=exp, genome=genome)
+    exp = replace(g.experiment, controller=replace(c, balance=replace(b, **kw)))
+    return replace(g, experiment=exp.with_learned(waist), genome=genome)
 
 
 def _cell(task: tuple[str, str, int | str, int, int, str]) -> dict:

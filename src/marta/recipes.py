@@ -435,13 +435,14 @@ _HARDEN = replace(
     # bump survival on 20 fresh layouts from 66-69 % to 79-89 % at the same speed; training's
     # five bump trials per genome, two of them with latency (which the extra damping costs),
     # cannot see it (RESULTS §20). So the pick's kd_roll is scaled and walked on the bar's
-    # items before the gate; with the ankle pitch gain, which took seed 2's polished pick
-    # from 34 to 39 of 40 trials 3 deg downhill, the one item it still failed (RESULTS §20).
-    # And the waist pitch kp at 0.3 of the learned value (about 3.7 -> 1.1): every stage
-    # keeps it near Table 7's 3.6, which 20 ms of latency destabilises; on the gate it took
-    # seed 4's pick from 80 to 100 % on latency and uphill, and seed 1's from 4 to 5 items,
-    # while seed 2's lost bumps (77 -> 57 %), so the polish chooses it per pick (RESULTS §25).
-    polish={"kd_roll": (1.0, 1.5, 2.0, 2.5), "kp_pitch": (1.0, 1.5), "waist_pitch_kp": (1.0, 0.3)},
+    # items before the gate. With it the waist pitch kp at 0.3 of its value (about 3.7 ->
+    # 1.1): no stage moves it far from Table 7's 3.6, which 20 ms of latency destabilises; on
+    # the gates it took seed 4's pick from 80 to 100 % on latency and uphill and seed 1's
+    # from 4 to 5 items, and cost seed 2's pick bumps (77 -> 57 %), so the polish chooses
+    # it per pick. It replaces the ankle pitch gain x1.5 (RESULTS §20: seed 1's downhill),
+    # which no polish since has kept: 8 combinations, not 16, take about 6 of the recipe's
+    # 65 minutes rather than 11 (RESULTS §25).
+    polish={"kd_roll": (1.0, 1.5, 2.0, 2.5), "waist_pitch_kp": (1.0, 0.3)},
 )
 
 
