@@ -507,8 +507,9 @@ RECIPES: dict[str, Recipe] = {
         "random population -> the thesis's GA, restarted until its pick walks on bent knees -> "
         "CMA-ES walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
         "clearance and the floor feed-forward learned from a scanned start, on five bump "
-        "layouts (ROBUST-O) -> the same on twice the trials, its pick's ankle gains "
-        "polished on the bar's items off the bar; every stage from the second gated, ending "
+        "layouts (ROBUST-O) -> the same on twice the trials, its pick's ankle roll damping "
+        "and waist pitch gain polished on the bar's items off the bar; every stage from the "
+        "second gated, ending "
         "at the first pick that passes the gate -> the bar",
     ),
     "robust-qd": _robust(
