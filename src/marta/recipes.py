@@ -509,8 +509,7 @@ RECIPES: dict[str, Recipe] = {
         "clearance and the floor feed-forward learned from a scanned start, on five bump "
         "layouts (ROBUST-O) -> the same on twice the trials, its pick's ankle roll damping "
         "and waist pitch gain polished on the bar's items off the bar; every stage from the "
-        "second gated, ending "
-        "at the first pick that passes the gate -> the bar",
+        "second gated, ending at the first pick that passes the gate -> the bar",
     ),
     "robust-qd": _robust(
         "robust-qd",
