@@ -152,23 +152,25 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
         # A restarted stage's verdicts (recipes.ATTEMPTS); without it, every attempt but the
         # last was refused and the last went on.
         verdicts = read_json_object(root / rel / "attempts.json", required=False) or None
+        attempts = verdicts["attempts"] if verdicts is not None else []
+        went_on_k = int(verdicts["chosen"]) if verdicts is not None else None
         for k, path in enumerate(started):
             run = RunDir.read(path)
             sel = read_json_object(path / "selection.json", required=False) or None
             scan = read_json_object(path / "scan.json", required=False) or None
             gate = read_json_object(path / "gate.json", required=False) or None
             polish = read_json_object(path / "polish.json", required=False) or None
+            verdict = attempts[k] if k < len(attempts) else None
             name = f"{idx + 1}. {spec['name']}"
-            rank = 1  # where the attempt started: 1, the previous stage's pick
-            if verdicts is not None and k < len(verdicts["attempts"]):
-                rank = int(verdicts["attempts"][k].get("start_rank", 1))
-            if k:  # Stage.restart_from "next" starts from another of the previous re-test's
+            # Where the attempt started: 1, the previous stage's pick; more, another of its
+            # re-tested candidates (Stage.restart_from "next").
+            rank = int(verdict.get("start_rank", 1)) if verdict is not None else 1
+            if k:
                 name += f" (restart {k}" + (
                     f", from the previous stage's candidate {rank})" if rank > 1 else ")"
                 )
-            if verdicts is not None and k < len(verdicts["attempts"]):
-                refused = not verdicts["attempts"][k]["accepted"]
-                went_on = k == int(verdicts["chosen"])
+            if verdict is not None:
+                refused, went_on = not verdict["accepted"], k == went_on_k
             else:  # a later attempt exists: this one's pick was refused (`Stage.accepts`)
                 refused, went_on = k < len(started) - 1, k == len(started) - 1
             stages.append({"stage": spec, "name": name, "path": path, "run": run,
