@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import marta
-from marta.control.balance import GAIN_BOUNDS, SWAY_BINS, BalanceConfig
+from marta.control.balance import GAIN_BOUNDS, SWAY_BINS, SWAY_COLUMNS, BalanceConfig
 from marta.errors import MartaInputError
 from marta.experiments import experiment_from_dict
 from marta.rollout import nominal_sway, run_trial
@@ -41,7 +41,7 @@ def test_nominal_sway_is_the_gaits_own_and_deterministic():
 
     rollout._SWAY_CACHE.clear()
     s2 = nominal_sway(g.experiment.controller, g.genome)
-    assert s1.shape == (SWAY_BINS, 4) and np.array_equal(s1, s2)
+    assert s1.shape == (SWAY_BINS, SWAY_COLUMNS) and np.array_equal(s1, s2)
     # the pelvis rolls from side to side every cycle: a few degrees, zero-mean-ish
     roll = np.degrees(s1[:, 1])
     assert 1.0 < roll.max() - roll.min() < 30.0
@@ -52,7 +52,8 @@ def test_bad_gains_are_named():
         BalanceConfig(kp_pitch=float("nan"))
     with pytest.raises(MartaInputError, match="limit_rad"):
         BalanceConfig(limit_rad=2.0)
-    assert set(GAIN_BOUNDS) <= set(BalanceConfig(floor_pitch=0.1, swing_lift=0.1).to_dict())
+    on = BalanceConfig(floor_pitch=0.1, swing_lift=0.1, terrain_roll=0.1)
+    assert set(GAIN_BOUNDS) <= set(on.to_dict())
 
 
 def _standing_state(foot_pitch: float, load: tuple[float, float]):
@@ -74,7 +75,7 @@ def test_floor_feed_forward_tilts_the_ankles_by_the_loaded_soles_tilt():
     from marta.control.balance import BalanceController
 
     cfg = BalanceConfig(floor_pitch=-0.5, floor_tau_s=0.5)
-    ctl = BalanceController(cfg, 0.5, np.zeros((SWAY_BINS, 4)), 0.01)
+    ctl = BalanceController(cfg, 0.5, np.zeros((SWAY_BINS, SWAY_COLUMNS)), 0.01)
     ank = [robot.JOINT_INDEX[f"{s}_ankle_pitch"] for s in ("left", "right")]
     out = np.zeros(robot.DOF)
     ctl.act(_standing_state(-0.05, (20.0, 20.0)), out, 0.0, 1.0)
@@ -105,9 +106,8 @@ def test_swing_clearance_folds_only_the_unloaded_leg_with_its_sole_parallel():
     from marta import robot
     from marta.control.balance import BalanceController
 
-    ctl = BalanceController(
-        BalanceConfig(swing_lift=0.1, swing_toe=0.05), 0.5, np.zeros((SWAY_BINS, 4)), 0.01
-    )
+    sway = np.zeros((SWAY_BINS, SWAY_COLUMNS))
+    ctl = BalanceController(BalanceConfig(swing_lift=0.1, swing_toe=0.05), 0.5, sway, 0.01)
     j = robot.JOINT_INDEX
 
     def pitch(out, side):
@@ -127,3 +127,68 @@ def test_swing_clearance_folds_only_the_unloaded_leg_with_its_sole_parallel():
         ctl.act(_standing_state(0.0, load), out, 0.0, 1.0)
         assert not out.any()
     assert "swing_lift" not in BalanceConfig(kp_pitch=1.0).to_dict()
+
+
+def _tilted_state(pitch: tuple[float, float], roll: tuple[float, float], load):
+    from marta import robot
+
+    s = _standing_state(0.0, load)
+    for side, imu in enumerate(("left_foot", "right_foot")):
+        s.imu_rpy[robot.IMU_INDEX[imu], :2] = (roll[side], pitch[side])
+    return s
+
+
+def test_terrain_adaptation_keeps_a_bump_tilt_in_the_loaded_ankle():
+    from marta import robot
+    from marta.control.balance import BalanceController
+
+    sway = np.zeros((SWAY_BINS, SWAY_COLUMNS))
+    sway[:, 4:6] = (0.02, -0.01)  # the nominal gait's left foot pitch and roll [rad]
+    cfg = BalanceConfig(terrain_pitch=0.5, terrain_roll=0.8)
+    ctl = BalanceController(cfg, 0.5, sway, 0.01)
+    j = robot.JOINT_INDEX
+    out = np.zeros(robot.DOF)
+    # left foot loaded alone, pitched toe-down and rolled beyond its own attitude
+    ctl.act(_tilted_state((0.02 + 0.04, 0.3), (-0.01 + 0.03, 0.2), (30.0, 0.0)), out, 0.0, 1.0)
+    # pitch: ankle pitch (about -y) follows the sole toe-down; roll: both about +x
+    assert out[j["left_ankle_pitch"]] == pytest.approx(-0.5 * 0.04)
+    assert out[j["left_ankle_roll"]] == pytest.approx(0.8 * 0.03)
+    # the unloaded right foot is in swing: its tilt is the pattern's, not the ground's
+    assert out[j["right_ankle_pitch"]] == 0.0 and out[j["right_ankle_roll"]] == 0.0
+    out[:] = 0.0
+    ctl.act(_tilted_state((0.3, 0.3), (0.3, 0.3), (0.0, 0.0)), out, 0.0, 1.0)  # airborne
+    assert not out.any()
+    out[:] = 0.0  # at half ramp the nominal attitude counts half
+    ctl.act(_tilted_state((0.02, 0.0), (0.0, 0.0), (30.0, 0.0)), out, 0.0, 0.5)
+    assert out[j["left_ankle_pitch"]] == pytest.approx(-0.5 * 0.01)
+    assert (
+        ctl.reads_feet
+        and not BalanceController(BalanceConfig(kp_pitch=1.0), 0.5, sway, 0.01).reads_feet
+    )
+    assert "terrain_pitch" not in BalanceConfig(kp_pitch=1.0).to_dict()
+    assert BalanceConfig(**cfg.to_dict()) == cfg
+    with pytest.raises(MartaInputError, match="terrain_roll"):
+        BalanceConfig(terrain_roll=30.0)
+
+
+def test_terrain_adaptation_reads_the_foot_imus_in_training_too():
+    # An unlogged (training) trial refreshes only the IMU rows the controller declares; the
+    # terrain adaptation reads the feet's, with the floor feed-forward off.
+    from marta.sim import Simulator
+
+    g = marta.load_gait("robust")
+    exp = _with(g, kp_roll=1.0, terrain_pitch=0.5, terrain_roll=0.5)
+    sim = Simulator(exp.sim_config())
+    a = run_trial(exp, g.genome, 5, 3.0, sim=sim)
+    b = run_trial(exp, g.genome, 5, 3.0, log=True)
+    assert (a.dx_m, a.dy_m, a.time_s) == (b.dx_m, b.dy_m, b.time_s)
+    c = run_trial(_with(g, kp_roll=1.0), g.genome, 5, 3.0)
+    assert (c.dx_m, c.dy_m) != (a.dx_m, a.dy_m)
+
+
+def test_nominal_sway_holds_the_feet_attitude_per_phase():
+    g = marta.load_gait("robust")
+    s = nominal_sway(g.experiment.controller, g.genome)
+    # each foot pitches through the stride: toe-off and heel strike differ by degrees
+    for col in (4, 6):
+        assert 1.0 < np.degrees(np.ptp(s[:, col])) < 60.0

@@ -49,14 +49,17 @@ _ALL_PID = {"waist_yaw": "PID", "waist_roll": "PID", "waist_pitch": "PID"}
 #: robot and asks, as future work, for a waist improved on the walking one: this is that.
 LEARNABLE: dict[str, tuple[float, float]] = {**GAIN_BOUNDS, "waist_pitch_kp": (0.3, 6.0)}
 #: Shorthands of `--learn`: ``balance`` (the eight feedback gains), ``floor`` (the floor
-#: feed-forward's two), ``swing`` (the swing foot's clearance: lift and toe), ``all``
+#: feed-forward's two), ``swing`` (the swing foot's clearance: lift and toe), ``terrain``
+#: (the terrain adaptation's two), ``all``
 #: (``balance`` and the waist pitch kp: what recipes learn; it meant exactly this before the
-#: floor feed-forward and the swing clearance existed, and recipe.json files name it).
-_FEEDBACK = tuple(g for g in GAIN_BOUNDS if not g.startswith(("floor_", "swing_")))
+#: floor feed-forward, the swing clearance and the terrain adaptation existed, and
+#: recipe.json files name it).
+_FEEDBACK = tuple(g for g in GAIN_BOUNDS if not g.startswith(("floor_", "swing_", "terrain_")))
 LEARN_GROUPS: dict[str, tuple[str, ...]] = {
     "balance": _FEEDBACK,
     "floor": tuple(g for g in GAIN_BOUNDS if g.startswith("floor_")),
     "swing": tuple(g for g in GAIN_BOUNDS if g.startswith("swing_")),
+    "terrain": tuple(g for g in GAIN_BOUNDS if g.startswith("terrain_")),
     "all": (*_FEEDBACK, "waist_pitch_kp"),
 }
 

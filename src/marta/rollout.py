@@ -131,16 +131,18 @@ def nominal_sway(config: ControllerConfig, genome: np.ndarray) -> np.ndarray:
 
     Runs the gait without balance feedback on the shipped flat floor, without perturbations,
     through its ramp and `SWAY_CYCLES` more cycles, and averages the pelvis IMU pitch, roll
-    and their rates per phase bin over those last cycles. Deterministic (no randomness), so
-    it is a pure function of (controller, genome) and cached per process.
+    and their rates, and each foot IMU's pitch and roll, per phase bin over those last
+    cycles. Deterministic (no randomness), so it is a pure function of (controller, genome)
+    and cached per process.
 
     Returns:
-        Shape (`balance.SWAY_BINS`, 4): pitch, roll [rad], pitch rate, roll rate [rad/s]. All
-        zeros if the nominal gait falls before the end.
+        Shape (`balance.SWAY_BINS`, `balance.SWAY_COLUMNS`): the pelvis's pitch, roll [rad],
+        pitch rate, roll rate [rad/s], then the left foot's pitch, roll and the right foot's
+        [rad]. All zeros if the nominal gait falls before the end.
     """
     from dataclasses import replace
 
-    from marta.control.balance import SWAY_BINS, BalanceConfig
+    from marta.control.balance import SWAY_BINS, SWAY_COLUMNS, BalanceConfig
 
     g = np.asarray(genome, dtype=np.float64)
     key = (repr(config.waist), repr(config.ankle), config.ramp_cycles, config.posture_blend_s,
@@ -158,9 +160,10 @@ def nominal_sway(config: ControllerConfig, genome: np.ndarray) -> np.ndarray:
     T = float(g[0])
     n = round((config.ramp_cycles + SWAY_CYCLES) * T / sim.config.ctrl_dt)
     start = config.ramp_cycles * T
-    sums = np.zeros((SWAY_BINS, 4))
+    sums = np.zeros((SWAY_BINS, SWAY_COLUMNS))
     counts = np.zeros(SWAY_BINS)
     pelvis = robot.IMU_INDEX["pelvis"]
+    lf, rf = robot.IMU_INDEX["left_foot"], robot.IMU_INDEX["right_foot"]
     for _ in range(n):
         state = sim.step(ctrl.act(state))
         if sim.fallen:
@@ -169,11 +172,12 @@ def nominal_sway(config: ControllerConfig, genome: np.ndarray) -> np.ndarray:
         if t >= start:
             u = t / T + 1e-9
             k = int((u - math.floor(u)) * SWAY_BINS) % SWAY_BINS
-            r, w = state.imu_rpy[pelvis], state.imu_gyro[pelvis]
-            sums[k] += (r[1], r[0], w[1], w[0])
+            rpy, w = state.imu_rpy, state.imu_gyro[pelvis]
+            r, fl, fr = rpy[pelvis], rpy[lf], rpy[rf]
+            sums[k] += (r[1], r[0], w[1], w[0], fl[1], fl[0], fr[1], fr[0])
             counts[k] += 1
     if sim.fallen or counts.min() == 0:
-        out = np.zeros((SWAY_BINS, 4))
+        out = np.zeros((SWAY_BINS, SWAY_COLUMNS))
     else:
         out = sums / counts[:, None]
     out.flags.writeable = False

@@ -14,12 +14,17 @@ module adds, on top of the gait's targets:
   the floor's slope, and both ankles are offset by a gain times it from the first step;
 * **swing-foot clearance**: the leg whose pads carry (almost) nothing is folded further
   (hip and ankle flex by half of the extra knee bend, so the sole stays parallel) and its
-  toe is lifted, so that the swing foot clears bump edges it would otherwise catch.
+  toe is lifted, so that the swing foot clears bump edges it would otherwise catch;
+* **terrain adaptation** from the foot IMUs: a loaded sole that a bump tilts away from the
+  gait's own foot attitude at this phase takes its ankle with it, so the tilt stays in the
+  ankle and does not reach the leg and the trunk (the opposite of ANK-02's levelling, which
+  turns a sole that cannot move, so the leg above it turns instead).
 
 The error is measured against the gait's **own sway**: the pelvis normally swings a few
 degrees every cycle, and feedback on the raw angles would fight the gait. The sway is a
 per-phase table of the nominal gait on the flat floor (`rollout.nominal_sway`), scaled by the
-damping factor during the ramp. All gains default to 0 (no feedback).
+damping factor during the ramp; the feet's attitude per phase is in the same table, for the
+terrain adaptation. All gains default to 0 (no feedback).
 """
 
 from __future__ import annotations
@@ -35,6 +40,9 @@ from marta.types import RobotState
 
 #: Phase bins of the sway table (per gait cycle).
 SWAY_BINS = 40
+#: Columns of the sway table: the pelvis's pitch, roll [rad], pitch rate, roll rate [rad/s],
+#: then the left and the right foot IMU's pitch and roll [rad].
+SWAY_COLUMNS = 8
 _PELVIS = robot.IMU_INDEX["pelvis"]
 _FOOT_IMU = (robot.IMU_INDEX["left_foot"], robot.IMU_INDEX["right_foot"])
 _J = robot.JOINT_INDEX
@@ -68,6 +76,12 @@ class BalanceConfig:
             max(0, 1 − 2 × the leg's share of the pad load) × the damping factor: full
             with an unloaded foot once the ramp is over, none from double support on.
         swing_toe: Toe-up ankle pitch of the swing foot [rad], by the same gate.
+        terrain_pitch: Terrain adaptation: each foot's ankle pitch moves by
+            −terrain_pitch × its share of the pad load × (its IMU pitch − the nominal gait's
+            foot pitch at this phase) [rad/rad]. Positive: a sole tilted by a bump keeps its
+            tilt in the ankle, so the leg keeps its attitude (1: all of it); negative levels
+            the sole, as ANK-02 does.
+        terrain_roll: The same for ankle roll and the foot's roll [rad/rad].
         limit_rad: Largest correction of any one joint [rad].
         integral_limit: Largest |integral| of an error [rad·s].
     """
@@ -85,6 +99,8 @@ class BalanceConfig:
     floor_tau_s: float = 0.3
     swing_lift: float = 0.0
     swing_toe: float = 0.0
+    terrain_pitch: float = 0.0
+    terrain_roll: float = 0.0
     limit_rad: float = 0.3
     integral_limit: float = 0.5
 
@@ -109,8 +125,8 @@ class BalanceConfig:
     def to_dict(self) -> dict[str, float]:
         """JSON form.
 
-        The floor and swing settings appear only when they differ from their defaults,
-        so that older experiments keep their hash.
+        The floor, swing and terrain settings appear only when they differ from their
+        defaults, so that older experiments keep their hash.
         """
         d = asdict(self)
         if (self.floor_pitch, self.floor_roll, self.floor_tau_s) == (0.0, 0.0, 0.3):
@@ -119,6 +135,9 @@ class BalanceConfig:
         if (self.swing_lift, self.swing_toe) == (0.0, 0.0):
             d.pop("swing_lift")
             d.pop("swing_toe")
+        if (self.terrain_pitch, self.terrain_roll) == (0.0, 0.0):
+            d.pop("terrain_pitch")
+            d.pop("terrain_roll")
         return d
 
 
@@ -144,6 +163,8 @@ GAIN_BOUNDS: dict[str, tuple[float, float]] = {
     "floor_roll": (-2.0, 2.0),
     "swing_lift": (0.0, 0.5),
     "swing_toe": (-0.3, 0.3),
+    "terrain_pitch": (-1.0, 1.5),
+    "terrain_roll": (-1.0, 1.5),
 }
 
 
@@ -153,18 +174,22 @@ class BalanceController:
     Args:
         config: The gains.
         period_s: The gait period T [s].
-        sway: The nominal gait's pelvis (pitch, roll, pitch rate, roll rate) per phase bin,
-            shape (`SWAY_BINS`, 4) [rad, rad/s], at full amplitude (d_f = 1).
+        sway: The nominal gait's pelvis (pitch, roll, pitch rate, roll rate) and feet (left
+            pitch, roll, right pitch, roll) per phase bin, shape (`SWAY_BINS`,
+            `SWAY_COLUMNS`) [rad, rad/s], at full amplitude (d_f = 1).
         ctrl_dt: Control period [s].
     """
 
     def __init__(self, config: BalanceConfig, period_s: float, sway: np.ndarray, ctrl_dt: float):
-        if sway.shape != (SWAY_BINS, 4):
-            raise ValueError(f"sway must have shape ({SWAY_BINS}, 4), got {sway.shape}")
+        if sway.shape != (SWAY_BINS, SWAY_COLUMNS):
+            raise ValueError(
+                f"sway must have shape ({SWAY_BINS}, {SWAY_COLUMNS}), got {sway.shape}"
+            )
         self.config = config
         self._inv_T = 1.0 / period_s
         self._T = period_s
-        self._sway = [tuple(row) for row in sway.tolist()]
+        self._sway = [tuple(row[:4]) for row in sway.tolist()]
+        self._feet = [(tuple(row[4:6]), tuple(row[6:8])) for row in sway.tolist()]
         self._dt = ctrl_dt
         self._ip = self._ir = 0.0
         self._floor: list[float] | None = None
@@ -173,6 +198,9 @@ class BalanceController:
         #: Whether `act` reads the feet's IMUs (the floor feed-forward is on); the
         #: controller's `reads` declares them from this.
         self.uses_floor = config.floor_pitch != 0.0 or config.floor_roll != 0.0
+        self._terrain = config.terrain_pitch != 0.0 or config.terrain_roll != 0.0
+        #: Whether `act` reads the feet's IMUs (floor feed-forward or terrain adaptation).
+        self.reads_feet = self.uses_floor or self._terrain
 
     def reset(self) -> None:
         """Clear the integrals and the floor estimate."""
@@ -213,10 +241,21 @@ class BalanceController:
         floor_p = floor_r = 0.0
         if self.uses_floor:
             floor_p, floor_r = self._floor_estimate(state, share, total)
+        feet = self._feet[k]
         for side in (0, 1):
             w = share[side]
             out[_ANKLE_PITCH[side]] += _clip(w * ank_p - c.floor_pitch * floor_p, lim)
             out[_ANKLE_ROLL[side]] += _clip(w * ank_r - c.floor_roll * floor_r, lim)
+            if self._terrain and total >= 1.0:
+                # The foot's tilt beyond its own at this phase is the ground's under it; the
+                # ankle takes it (the sole cannot turn on the ground, so a stiff ankle would
+                # pass it to the leg). Ankle pitch turns about -y, IMU pitch about +y.
+                imu = state.imu_rpy[_FOOT_IMU[side]]
+                nominal_p, nominal_r = feet[side]
+                tp = float(imu[1]) - d_f * nominal_p
+                tr = float(imu[0]) - d_f * nominal_r
+                out[_ANKLE_PITCH[side]] -= _clip(w * c.terrain_pitch * tp, lim)
+                out[_ANKLE_ROLL[side]] += _clip(w * c.terrain_roll * tr, lim)
             out[_HIP_PITCH[side]] += _clip((1.0 - w) * step_p, lim)
             out[_HIP_ROLL[side]] += _clip((1.0 - w) * step_r, lim)
             if self._swing and total >= 1.0:

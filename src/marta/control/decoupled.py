@@ -156,9 +156,10 @@ class DecoupledController:
             rows = len(robot.IMUS)  # pelvis and both feet (rows 1..3)
         if self.balance is not None:
             rows = max(rows, robot.IMU_INDEX["pelvis"] + 1)
-            if self.balance.uses_floor:
-                # The floor estimate is the loaded soles' tilt: without these rows it froze
-                # at the first step's reading in every unlogged trial (RESULTS §17).
+            if self.balance.reads_feet:
+                # The floor estimate and the terrain adaptation read the soles' tilt: without
+                # these rows the estimate froze at the first step's reading in every
+                # unlogged trial (RESULTS §17).
                 rows = len(robot.IMUS)
         return StateReads(imu_rows=rows, joints=False, foot_force=self.balance is not None)
 
