@@ -64,7 +64,7 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
         # The polish and the gate walk after the stage's training and leave it as it was:
         # a stage that only gained (or lost) them is reused, and resume walks them.
         after = {"gate": st.gate, "gate_top": st.gate_top, "polish": st.polish,
-                 "polish_trials": st.polish_trials}  # fmt: skip
+                 "polish_values": st.polish_values, "polish_trials": st.polish_trials}  # fmt: skip
         if replace(Stage.from_dict(old_stages[i]), **after) != st:
             print(f"stage {i + 1} ({st.name}): definition changed; not reused")
             break
@@ -92,7 +92,7 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
         if outcome is None:
             break
         pick, carried = outcome.pick, outcome.learned
-        if st.polish or st.gate_top > 1:
+        if st.polishes or st.gate_top > 1:
             # Its pick is the polish's or the gate's, known only once resume walks them.
             print(f"stage {i + 1} ({st.name}) polishes or gates several candidates; the "
                   "stages after it are not reused")  # fmt: skip

@@ -79,7 +79,8 @@ def summarise(root: Path, dx_min: float) -> dict:
         polish = None
         if done and (done[-1] / "polish.json").is_file():
             pd = json.loads((done[-1] / "polish.json").read_text())
-            polish = pd["combinations"][pd["chosen"]]["multipliers"]
+            row = pd["combinations"][pd["chosen"]]
+            polish = {**row["multipliers"], **row.get("set", {})}
         stages.append({"name": spec["name"], "attempts": len(done), "evaluations": ev,
                        "wall_s": wall, "pick_retest": pick,
                        **({"scan": scan} if scan else {}),

@@ -679,6 +679,48 @@ def test_polish_walks_each_multiplier_and_hands_the_best_gains_to_the_gate(tmp_p
     assert "polished: 3 gain combinations on the bar&#x27;s items, 1 stopped once" in page
 
 
+class _TerrainBar(_KdBar):
+    """`check_bar` stand-in that passes only with the terrain adaptation at 0.3 and kd_roll x1."""
+
+    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts,
+                 stop_below=None):  # fmt: skip
+        from marta.robustness import BarResult
+
+        b = gait.experiment.controller.balance
+        self.calls.append((b.kd_roll, b.terrain_pitch, b.terrain_roll))
+        ok = (b.terrain_pitch, b.terrain_roll) == (0.3, 0.3) and len(self.calls) in (2, 5)
+        items = [{"item": "bumps", "survival": 1.0 if ok else 0.5, "passed": ok,
+                  "per_variant": {}}]  # fmt: skip
+        return BarResult(items, ok, {"seed": seed, "trials": trials}, Path(out_dir))
+
+
+@pytest.mark.slow
+def test_polish_values_set_a_gain_the_stage_does_not_learn(tmp_path, monkeypatch):
+    from marta import robustness
+
+    fake = _TerrainBar()
+    monkeypatch.setattr(robustness, "check_bar", fake)
+    stage = replace(POLISHED.stages[1], polish={"kd_roll": (1.0, 2.0)},
+                    polish_values={"terrain": (0.0, 0.3)})  # fmt: skip
+    assert Stage.from_dict(json.loads(json.dumps(stage.to_dict()))) == stage
+    root = tmp_path / "r"
+    res = train_recipe(replace(POLISHED, stages=(POLISHED.stages[0], stage)), root, seed=6,
+                       backend="serial", progress=False, say=_quiet)  # fmt: skip
+    kd = fake.calls[0][0]
+    # Unchanged first (kd_roll x1, terrain off), then the grid in order; then the gate.
+    assert fake.calls == [(kd, 0.0, 0.0), (kd, 0.3, 0.3), (2 * kd, 0.0, 0.0),
+                          (2 * kd, 0.3, 0.3), (kd, 0.3, 0.3)]  # fmt: skip
+    polish = json.loads((root / "stages/02-walk" / POLISH).read_text())
+    assert polish["chosen"] == 1 and polish["combinations"][1]["set"] == {"terrain": 0.3}
+    assert res.stages[1].polish == {"kd_roll": 1.0, "terrain": 0.3}
+    best = json.loads((root / "best.json").read_text())
+    assert best["learned"]["terrain_pitch"] == best["learned"]["terrain_roll"] == 0.3
+    assert best["experiment"]["controller"]["balance"]["terrain_roll"] == 0.3
+    assert "terrain_pitch" not in best["experiment"]["learn"]  # set, not learned
+    page = (root / "report.html").read_text()
+    assert "kept kd_roll ×1, terrain 0.3" in page
+
+
 def test_polish_ranks_the_weakest_item_first_not_items_passed():
     def doc(bumps: float, dx: float) -> dict:
         items = [{"item": "bumps", "survival": bumps, "passed": bumps >= 0.9},
@@ -713,6 +755,13 @@ def test_bad_polish_is_refused_before_anything_runs(tmp_path):
         ({"polish": {"kd_roll": ()}}, "allowed: one or more multipliers"),
         ({"polish_trials": 0}, "polish_trials = 0; allowed: 1-1000"),
         ({"select_top": 0, "gate": False}, r"polish needs a re-test \(select_top >= 1\)"),
+        ({"polish_values": {"ground": (0.0,)}}, "polish_values names 'ground'; allowed: "),
+        ({"polish_values": {"kd_roll": (0.0,)}}, "polish_values names 'kd_roll', which it learns"),
+        ({"polish_values": {"terrain": (0.0, 2.0)}}, r"allowed: one or more values in \[-1, 1.5\]"),
+        (
+            {"polish_values": {"terrain_roll": (0.3, 0.0)}},
+            r"first value must be .* \(terrain_roll 0\)",
+        ),
     ):
         recipe = replace(POLISHED, stages=(POLISHED.stages[0], replace(walk, **bad)))
         with pytest.raises(MartaInputError, match=msg):

@@ -44,7 +44,7 @@ import numpy as np
 from marta.atomic import atomic_write_json
 from marta.config import TrainConfig, check_seed, resolve, resolve_experiment, versions
 from marta.errors import MartaInputError
-from marta.experiments import parse_learn
+from marta.experiments import Experiment, parse_learn
 from marta.gait import GAIT_FORMAT
 from marta.rundir import (
     BEST,
@@ -150,6 +150,11 @@ class Stage:
             Each name must be in `learn`.
             Why: training's few trials per condition cannot see a gain that lifts bump
             survival by 15 points on fresh layouts (RESULTS §20).
+        polish_values: Values (not multipliers) to try for gains the stage does not
+            learn, crossed with `polish`'s combinations, e.g. ``{"terrain": (0.0, 0.3)}``.
+            A name is a learnable gain or a `experiments.LEARN_GROUPS` group (every gain in
+            it takes the value); the first value must be the gains' own in the stage's
+            experiment, so that the first combination is the unchanged pick.
         polish_trials: Trials per bar item of each polished combination.
     """
 
@@ -180,7 +185,13 @@ class Stage:
     gate: bool = False
     gate_top: int = 1
     polish: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    polish_values: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     polish_trials: int = 10
+
+    @property
+    def polishes(self) -> bool:
+        """Whether the stage polishes its pick (`polish` or `polish_values`)."""
+        return bool(self.polish or self.polish_values)
 
     def accepts(self, outcome: StageOutcome) -> bool:
         """Whether a finished attempt's pick is good enough to go on (no restart).
@@ -276,6 +287,11 @@ class Stage:
             "gate": self.gate,
             "gate_top": self.gate_top,
             "polish": {k: list(v) for k, v in self.polish.items()},
+            **(
+                {"polish_values": {k: list(v) for k, v in self.polish_values.items()}}
+                if self.polish_values
+                else {}  # absent from the recipe.json files made before it existed
+            ),
             "polish_trials": self.polish_trials,
         }
 
@@ -284,11 +300,14 @@ class Stage:
         """Inverse of `to_dict` (a recipe.json from before `learn` or `scan` reads as none)."""
         scan = {str(k): tuple(float(x) for x in v) for k, v in (d.get("scan") or {}).items()}
         polish = {str(k): tuple(float(x) for x in v) for k, v in (d.get("polish") or {}).items()}
+        pvalues = {str(k): tuple(float(x) for x in v)
+                   for k, v in (d.get("polish_values") or {}).items()}  # fmt: skip
         genes = {str(k): (float(v[0]), float(v[1]))
                  for k, v in (d.get("restart_genes") or {}).items()}  # fmt: skip
         return cls(**{**d, "options": dict(d.get("options") or {}),
                       "learn": tuple(d.get("learn") or ()), "scan": scan,
-                      "polish": polish, "restart_genes": genes})  # fmt: skip
+                      "polish": polish, "polish_values": pvalues,
+                      "restart_genes": genes})  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -440,9 +459,13 @@ _HARDEN = replace(
     # the gates it took seed 4's pick from 80 to 100 % on latency and uphill and seed 1's
     # from 4 to 5 items, and cost seed 2's pick bumps (77 -> 57 %), so the polish chooses
     # it per pick. It replaces the ankle pitch gain x1.5 (RESULTS §20: seed 1's downhill),
-    # which no polish since has kept: 8 combinations, not 16, take about 6 of the recipe's
-    # 65 minutes rather than 11 (RESULTS §25).
-    polish={"kd_roll": (1.0, 1.5, 2.0, 2.5), "waist_pitch_kp": (1.0, 0.3)},
+    # which no polish since has kept (RESULTS §25). And the terrain adaptation, which no
+    # stage learns: at 0.3 it took 100 fresh bump trials from 70 to 97 % (seed 2's polished
+    # pick) and from 62 to 97 % (seed 4's), and both gates to 6 of 6, at 0.1 m less in 35 s
+    # (RESULTS §26). kd_roll x2 and x2.5, which only bumps asked for, left the grid to keep it
+    # at 8 combinations (about 6 of the recipe's minutes).
+    polish={"kd_roll": (1.0, 1.5), "waist_pitch_kp": (1.0, 0.3)},
+    polish_values={"terrain": (0.0, 0.3)},
 )
 
 
@@ -507,9 +530,10 @@ RECIPES: dict[str, Recipe] = {
         "random population -> the thesis's GA, restarted until its pick walks on bent knees -> "
         "CMA-ES walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
         "clearance and the floor feed-forward learned from a scanned start, on five bump "
-        "layouts (ROBUST-O) -> the same on twice the trials, its pick's ankle roll damping "
-        "and waist pitch gain polished on the bar's items off the bar; every stage from the "
-        "second gated, ending at the first pick that passes the gate -> the bar",
+        "layouts (ROBUST-O) -> the same on twice the trials, its pick's ankle roll damping, "
+        "waist pitch gain and terrain adaptation polished on the bar's items off the bar; "
+        "every stage from the second gated, ending at the first pick that passes the gate "
+        "-> the bar",
     ),
     "robust-qd": _robust(
         "robust-qd",
@@ -635,13 +659,14 @@ def stage_config(
                 "multipliers in (0, 10]"
             )
     pt = stage.polish_trials
-    if stage.polish and (isinstance(pt, bool) or not isinstance(pt, int) or not 1 <= pt <= 1000):
+    if stage.polishes and (isinstance(pt, bool) or not isinstance(pt, int) or not 1 <= pt <= 1000):
         raise MartaInputError(f"stage {stage.name}: polish_trials = {pt!r}; allowed: 1-1000")
-    if stage.polish and stage.select_top == 0:
+    if stage.polishes and stage.select_top == 0:
         raise MartaInputError(f"stage {stage.name}: polish needs a re-test (select_top >= 1)")
     options = dict(stage.options)
     exp, _ = resolve_experiment(stage.experiment)
     exp = replace(exp.with_learned(learned or {}), learn=learn)
+    _check_polish_values(stage, exp)
     if pick is not None:
         genome = [float(v) for v in pick]  # `resolve` appends the learned gains
         if stage.optimizer == "cma":
@@ -1154,6 +1179,48 @@ def polish_settings(seed: int, index: int) -> tuple[int, tuple[int, ...]]:
     return stage_seed(seed, index, 4), layouts
 
 
+def _check_polish_values(stage: Stage, exp: Experiment) -> None:
+    """Raise MartaInputError unless `stage.polish_values` can be walked from `exp`."""
+    from marta.experiments import LEARN_GROUPS, LEARNABLE
+
+    own = replace(exp, learn=tuple(LEARNABLE)).learned_values()
+    for name, values in stage.polish_values.items():
+        members = LEARN_GROUPS.get(name, (name,))
+        if any(m not in LEARNABLE for m in members):
+            raise MartaInputError(
+                f"stage {stage.name}: polish_values names {name!r}; allowed: "
+                f"{', '.join([*LEARN_GROUPS, *LEARNABLE])}"
+            )
+        if any(m in stage.learn or m in stage.polish for m in members):
+            raise MartaInputError(
+                f"stage {stage.name}: polish_values names {name!r}, which it learns; "
+                "polish multiplies a learned gain instead"
+            )
+        lo = max(LEARNABLE[m][0] for m in members)
+        hi = min(LEARNABLE[m][1] for m in members)
+        if not values or any(not (math.isfinite(v) and lo <= v <= hi) for v in values):
+            raise MartaInputError(
+                f"stage {stage.name}: polish_values {name!r} = {list(values)}; allowed: one or "
+                f"more values in [{lo:g}, {hi:g}]"
+            )
+        if any(own[m] != values[0] for m in members):
+            have = ", ".join(f"{m} {own[m]:g}" for m in members)
+            raise MartaInputError(
+                f"stage {stage.name}: polish_values {name!r} starts at {values[0]:g}; its first "
+                f"value must be the experiment's own ({have})"
+            )
+
+
+def _polish_values(stage: Stage, combo: Sequence[float]) -> dict[str, float]:
+    """The gain values one combination of `stage.polish_values` sets (groups expanded)."""
+    from marta.experiments import LEARN_GROUPS
+
+    out: dict[str, float] = {}
+    for name, v in zip(stage.polish_values, combo, strict=True):
+        out |= {m: float(v) for m in LEARN_GROUPS.get(name, (name,))}
+    return out
+
+
 def _polish(
     recipe: Recipe, seed: int, outcomes: list[StageOutcome], root: Path, walk: _Walk
 ) -> dict[str, Any]:
@@ -1176,28 +1243,35 @@ def _polish(
     if (o.path / POLISH).is_file():
         return read_json_object(o.path / POLISH)
     st = recipe.stages[o.index]
-    names = list(st.polish)
-    # The unchanged gains first, so that a tie keeps them.
-    combos = [(1.0,) * len(names)] + [
-        c for c in itertools.product(*(st.polish[n] for n in names)) if set(c) != {1.0}
-    ]
+    names, set_names = list(st.polish), list(st.polish_values)
+    grid = [*(st.polish[n] for n in names), *(st.polish_values[n] for n in set_names)]
+    # The unchanged gains first, so that a tie keeps them: multipliers 1, each set gain at its
+    # first value (the pick's own, `_check_polish_values`).
+    unchanged = (1.0,) * len(names) + tuple(v[0] for v in grid[len(names) :])
+    combos = [unchanged] + [c for c in itertools.product(*grid) if c != unchanged]
     pseed, layouts = polish_settings(seed, o.index)
     walk.say(
-        f"stage {o.index + 1} ({o.name}): polishing {', '.join(names)} of its pick, "
-        f"{len(combos)} combinations through the bar's items, {st.polish_trials} trials each "
-        f"(seed {pseed}, bump layouts {', '.join(map(str, layouts))})"
+        f"stage {o.index + 1} ({o.name}): polishing {', '.join(names + set_names)} of its "
+        f"pick, {len(combos)} combinations through the bar's items, {st.polish_trials} trials "
+        f"each (seed {pseed}, bump layouts {', '.join(map(str, layouts))})"
     )
     rows: list[dict[str, Any]] = []
     best: float | None = None  # the walked combinations' best weakest margin
     for v, combo in enumerate(combos):
-        values = {n: o.learned[n] * m for n, m in zip(names, combo, strict=True)}
+        mult, sets = combo[: len(names)], combo[len(names) :]
+        values = {n: o.learned[n] * m for n, m in zip(names, mult, strict=True)}
+        values |= _polish_values(st, sets)
         cand = replace(o, learned={**o.learned, **values})
-        multipliers = dict(zip(names, combo, strict=True))
-        label = ", ".join(f"{n} x{m:g}" for n, m in multipliers.items()) + ": "
+        multipliers = dict(zip(names, mult, strict=True))
+        chosen_set = dict(zip(set_names, sets, strict=True))
+        label = ", ".join([*(f"{n} x{m:g}" for n, m in multipliers.items()),
+                           *(f"{n} {x:g}" for n, x in chosen_set.items())]) + ": "  # fmt: skip
         doc = _walk_bar(recipe, seed, [*outcomes[:-1], cand], root,
                         o.path / POLISH_DIR / f"v{v:02d}", st.polish_trials,
                         (pseed, layouts), walk, label, stop_below=best)  # fmt: skip
         row: dict[str, Any] = {"multipliers": multipliers, "values": values}
+        if chosen_set:
+            row["set"] = chosen_set
         if doc.get("stopped_below") is not None:
             row |= {"pruned": True, "weakest_below": doc["stopped_below"]}
         else:
@@ -1217,7 +1291,10 @@ def _polish(
         "chosen": chosen,
         "wall_seconds": sum(r["wall_seconds"] for r in rows),
     }
-    walk.say(f"stage {o.index + 1} ({o.name}): polish chose {rows[chosen]['multipliers']}")
+    walk.say(
+        f"stage {o.index + 1} ({o.name}): polish chose "
+        f"{rows[chosen]['multipliers'] | rows[chosen].get('set', {})}"
+    )
     atomic_write_json(o.path / POLISH, polish)
     return polish
 
@@ -1225,7 +1302,8 @@ def _polish(
 def _polished(o: StageOutcome, polish: Mapping[str, Any]) -> StageOutcome:
     """`o` with the gains its polish chose (its cost, like the gate's, is in its file)."""
     row = polish["combinations"][int(polish["chosen"])]
-    return replace(o, learned={**o.learned, **row["values"]}, polish=dict(row["multipliers"]))
+    chosen = {**row["multipliers"], **row.get("set", {})}
+    return replace(o, learned={**o.learned, **row["values"]}, polish=chosen)
 
 
 def polish_score(doc: Mapping[str, Any]) -> tuple[float, int, float]:
@@ -1453,7 +1531,7 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
                 walk.say(f"stage {i + 1} ({st.name}): out of restarts; attempt {chosen + 1} "
                          f"of {len(attempts)} came nearest and goes on")  # fmt: skip
         outcomes.append(_merge_attempts(attempts, chosen))
-        if st.polish:
+        if st.polishes:
             if walk is not None:
                 polish = _polish(recipe, seed, outcomes, root, walk)
             elif (outcomes[-1].path / POLISH).is_file():

@@ -234,7 +234,8 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
         if s["polish"]:
             pol = s["polish"]
             row = pol["combinations"][pol["chosen"]]
-            mult = ", ".join(f"{k} ×{v:g}" for k, v in row["multipliers"].items())
+            mult = ", ".join([*(f"{k} ×{v:g}" for k, v in row["multipliers"].items()),
+                              *(f"{k} {v:g}" for k, v in row.get("set", {}).items())])  # fmt: skip
             n, mins = len(pol["combinations"]), pol["wall_seconds"] / 60
             pruned = sum(bool(c.get("pruned")) for c in pol["combinations"])
             cut = f", {pruned} stopped once an item fell below the best's weakest" if pruned else ""
