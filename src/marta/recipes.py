@@ -782,7 +782,8 @@ class StageOutcome:
         learned: Gains learned up to this stage (`Experiment.learn` names) [rad/rad...].
         gate: Its pick's gate (``gate.json``: bar.json's form, its seed and bump layouts in
             ``settings``, plus its wall time), if the stage is gated.
-        polish: The multipliers its polish chose for the pick's gains, if it polished.
+        polish: The multipliers its polish chose for the pick's gains, and the values it
+            chose for `Stage.polish_values`' gains, by name, if it polished.
     """
 
     index: int

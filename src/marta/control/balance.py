@@ -195,11 +195,11 @@ class BalanceController:
         self._floor: list[float] | None = None
         self._floor_alpha = min(1.0, ctrl_dt / config.floor_tau_s)  # per control step
         self._swing = config.swing_lift != 0.0 or config.swing_toe != 0.0
-        #: Whether `act` reads the feet's IMUs (the floor feed-forward is on); the
-        #: controller's `reads` declares them from this.
+        #: Whether the floor feed-forward is on.
         self.uses_floor = config.floor_pitch != 0.0 or config.floor_roll != 0.0
         self._terrain = config.terrain_pitch != 0.0 or config.terrain_roll != 0.0
-        #: Whether `act` reads the feet's IMUs (floor feed-forward or terrain adaptation).
+        #: Whether `act` reads the feet's IMUs (the floor feed-forward or the terrain
+        #: adaptation is on); the controller's `reads` declares them from this.
         self.reads_feet = self.uses_floor or self._terrain
 
     def reset(self) -> None:
