@@ -1186,12 +1186,15 @@ def _check_polish_values(stage: Stage, exp: Experiment) -> None:
 
     own = replace(exp, learn=tuple(LEARNABLE)).learned_values()
     for name, values in stage.polish_values.items():
-        members = LEARN_GROUPS.get(name, (name,))
-        if any(m not in LEARNABLE for m in members):
+        try:
+            members = parse_learn((name,))
+            if not members:  # parse_learn skips an empty name
+                raise MartaInputError(name)
+        except MartaInputError:
             raise MartaInputError(
                 f"stage {stage.name}: polish_values names {name!r}; allowed: "
                 f"{', '.join([*LEARN_GROUPS, *LEARNABLE])}"
-            )
+            ) from None
         if any(m in stage.learn or m in stage.polish for m in members):
             raise MartaInputError(
                 f"stage {stage.name}: polish_values names {name!r}, which it learns; "
@@ -1214,11 +1217,9 @@ def _check_polish_values(stage: Stage, exp: Experiment) -> None:
 
 def _polish_values(stage: Stage, combo: Sequence[float]) -> dict[str, float]:
     """The gain values one combination of `stage.polish_values` sets (groups expanded)."""
-    from marta.experiments import LEARN_GROUPS
-
     out: dict[str, float] = {}
     for name, v in zip(stage.polish_values, combo, strict=True):
-        out |= {m: float(v) for m in LEARN_GROUPS.get(name, (name,))}
+        out |= {m: float(v) for m in parse_learn((name,))}
     return out
 
 
@@ -1248,7 +1249,7 @@ def _polish(
     grid = [*(st.polish[n] for n in names), *(st.polish_values[n] for n in set_names)]
     # The unchanged gains first, so that a tie keeps them: multipliers 1, each set gain at its
     # first value (the pick's own, `_check_polish_values`).
-    unchanged = (1.0,) * len(names) + tuple(v[0] for v in grid[len(names) :])
+    unchanged = (1.0,) * len(names) + tuple(st.polish_values[n][0] for n in set_names)
     combos = [unchanged] + [c for c in itertools.product(*grid) if c != unchanged]
     pseed, layouts = polish_settings(seed, o.index)
     walk.say(

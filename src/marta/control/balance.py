@@ -241,7 +241,9 @@ class BalanceController:
         floor_p = floor_r = 0.0
         if self.uses_floor:
             floor_p, floor_r = self._floor_estimate(state, share, total)
-        feet = self._feet[k]
+        if self._terrain:
+            feet = self._feet[k]
+            foot_rpy = (state.imu_rpy[_FOOT_IMU[0]].tolist(), state.imu_rpy[_FOOT_IMU[1]].tolist())
         for side in (0, 1):
             w = share[side]
             out[_ANKLE_PITCH[side]] += _clip(w * ank_p - c.floor_pitch * floor_p, lim)
@@ -250,10 +252,10 @@ class BalanceController:
                 # The foot's tilt beyond its own at this phase is the ground's under it; the
                 # ankle takes it (the sole cannot turn on the ground, so a stiff ankle would
                 # pass it to the leg). Ankle pitch turns about -y, IMU pitch about +y.
-                imu = state.imu_rpy[_FOOT_IMU[side]]
+                roll, pitch, _ = foot_rpy[side]
                 nominal_p, nominal_r = feet[side]
-                tp = float(imu[1]) - d_f * nominal_p
-                tr = float(imu[0]) - d_f * nominal_r
+                tp = pitch - d_f * nominal_p
+                tr = roll - d_f * nominal_r
                 out[_ANKLE_PITCH[side]] -= _clip(w * c.terrain_pitch * tp, lim)
                 out[_ANKLE_ROLL[side]] += _clip(w * c.terrain_roll * tr, lim)
             out[_HIP_PITCH[side]] += _clip((1.0 - w) * step_p, lim)
