@@ -52,7 +52,7 @@ def test_bad_gains_are_named():
         BalanceConfig(kp_pitch=float("nan"))
     with pytest.raises(MartaInputError, match="limit_rad"):
         BalanceConfig(limit_rad=2.0)
-    on = BalanceConfig(floor_pitch=0.1, swing_lift=0.1, terrain_roll=0.1)
+    on = BalanceConfig(floor_pitch=0.1, swing_lift=0.1, terrain_roll=0.1, heading_yaw=0.1)
     assert set(GAIN_BOUNDS) <= set(on.to_dict())
 
 
@@ -192,3 +192,69 @@ def test_nominal_sway_holds_the_feet_attitude_per_phase():
     # each foot pitches through the stride: toe-off and heel strike differ by degrees
     for col in (4, 6):
         assert 1.0 < np.degrees(np.ptp(s[:, col])) < 60.0
+
+
+def _yawed_state(yaw: float, load):
+    from marta import robot
+
+    s = _standing_state(0.0, load)
+    s.imu_rpy[robot.IMU_INDEX["pelvis"], 2] = yaw
+    return s
+
+
+def test_heading_hold_turns_the_loaded_hip_back_towards_the_first_heading():
+    from marta import robot
+    from marta.control.balance import BalanceController
+
+    sway = np.zeros((SWAY_BINS, SWAY_COLUMNS))
+    home = np.zeros(robot.DOF)
+    j = robot.JOINT_INDEX
+    home[j["left_hip_yaw"]] = 0.01
+    T, dt = 0.5, 0.01
+    ctl = BalanceController(BalanceConfig(heading_yaw=2.0), T, sway, dt, home=home)
+    out = np.full(robot.DOF, 9.0)  # whatever the buffer held last step
+    ctl.act(_yawed_state(0.4, (30.0, 0.0)), out, 0.0, 1.0)  # the reference: no error yet
+    assert out[j["left_hip_yaw"]] == 0.01 and out[j["right_hip_yaw"]] == 0.0
+    # turned 0.05 rad left (+z) of it, left foot loaded: the filter takes dt/T of the step
+    ctl.act(_yawed_state(0.45, (30.0, 0.0)), out, 0.01, 1.0)
+    assert out[j["left_hip_yaw"]] == pytest.approx(0.01 + 2.0 * 0.05 * dt / T)
+    assert out[j["right_hip_yaw"]] == 0.0  # the unloaded leg has nothing to turn against
+    for _ in range(1500):  # a held error: the filter converges
+        ctl.act(_yawed_state(0.4 + 0.2, (15.0, 15.0)), out, 0.0, 1.0)
+    assert out[j["right_hip_yaw"]] == pytest.approx(0.2)  # 2 x 0.2 x half the load
+    ctl.act(_yawed_state(0.4 + 0.2, (30.0, 0.0)), out, 0.0, 1.0)
+    assert out[j["left_hip_yaw"]] == pytest.approx(0.01 + 0.3)  # 0.4, clipped to limit_rad
+    ctl.act(_yawed_state(0.6, (0.0, 0.0)), out, 0.0, 1.0)  # airborne: home
+    assert (out[j["left_hip_yaw"]], out[j["right_hip_yaw"]]) == (0.01, 0.0)
+    ctl.reset()  # a new trial takes its own first heading
+    ctl.act(_yawed_state(-3.1, (30.0, 0.0)), out, 0.0, 1.0)
+    ctl.act(_yawed_state(3.1, (30.0, 0.0)), out, 0.0, 1.0)  # across +-pi: 0.083 rad, not 6.2
+    assert out[j["left_hip_yaw"]] == pytest.approx(
+        0.01 + 2.0 * (6.2 - 2 * np.pi) * dt / T, abs=1e-12
+    )
+    assert "heading_yaw" not in BalanceConfig(kp_pitch=1.0).to_dict()
+    cfg = BalanceConfig(heading_yaw=1.0)
+    assert BalanceConfig(**cfg.to_dict()) == cfg
+    with pytest.raises(MartaInputError, match="heading_yaw"):
+        BalanceConfig(heading_yaw=30.0)
+
+
+def test_heading_hold_straightens_a_drifting_walk():
+    # Seed 2's recipe gait at a 6 % shorter period turns right by 0.27 rad in 15 s (RESULTS
+    # §27); the heading hold keeps the pelvis near its first heading.
+    from marta.control.tfs import GENE_NAMES
+
+    g = marta.load_gait("results/recipe/terrain/robust_s2/best.json")
+    genome = np.array(g.genome, dtype=float)
+    genome[GENE_NAMES.index("T")] *= 0.94
+    c = g.experiment.controller
+    held = replace(g.experiment, controller=replace(c, balance=replace(c.balance, heading_yaw=1.0)))
+
+    def yaw(exp) -> float:  # the pelvis's heading at the end [rad]
+        r = run_trial(exp, genome, 7, 15.0, log=True)
+        assert not r.fell
+        w, x, y, z = r.log["qpos"][-1, 3:7]
+        return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+    free, kept = yaw(g.experiment), yaw(held)
+    assert free < -0.2 and abs(kept) < 0.1

@@ -88,7 +88,8 @@ def test_parse_learn_expands_groups_and_names_bad_input():
     from marta.experiments import LEARNABLE, parse_learn
 
     assert parse_learn("balance,waist_pitch_kp") == parse_learn("all")
-    assert set(parse_learn("all,floor,swing,terrain")) == set(LEARNABLE)
+    assert set(parse_learn("all,floor,swing,terrain,heading")) == set(LEARNABLE)
+    assert parse_learn("heading") == ("heading_yaw",)
     assert parse_learn("terrain") == ("terrain_pitch", "terrain_roll")
     assert parse_learn("floor") == ("floor_pitch", "floor_roll")
     assert parse_learn(["kd_roll"]) == ("kd_roll",)

@@ -791,7 +791,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="gains learned beside the genome, comma-separated: balance (the 8 walking-"
         "balance feedback gains), floor (floor_pitch, floor_roll: the floor feed-forward), "
         "swing (swing_lift, swing_toe: the swing foot's clearance), terrain "
-        "(terrain_pitch, terrain_roll: the terrain adaptation), all (balance and "
+        "(terrain_pitch, terrain_roll: the terrain adaptation), heading (heading_yaw: the "
+        "heading hold), all (balance and "
         "waist_pitch_kp), or names; they start from the experiment's values and end in "
         "best.json's experiment",
     )

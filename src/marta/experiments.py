@@ -50,16 +50,18 @@ _ALL_PID = {"waist_yaw": "PID", "waist_roll": "PID", "waist_pitch": "PID"}
 LEARNABLE: dict[str, tuple[float, float]] = {**GAIN_BOUNDS, "waist_pitch_kp": (0.3, 6.0)}
 #: Shorthands of `--learn`: ``balance`` (the eight feedback gains), ``floor`` (the floor
 #: feed-forward's two), ``swing`` (the swing foot's clearance: lift and toe), ``terrain``
-#: (the terrain adaptation's two), ``all``
+#: (the terrain adaptation's two), ``heading`` (the heading hold's gain), ``all``
 #: (``balance`` and the waist pitch kp: what recipes learn; it meant exactly this before the
-#: floor feed-forward, the swing clearance and the terrain adaptation existed, and
-#: recipe.json files name it).
-_FEEDBACK = tuple(g for g in GAIN_BOUNDS if not g.startswith(("floor_", "swing_", "terrain_")))
+#: floor feed-forward, the swing clearance, the terrain adaptation and the heading hold
+#: existed, and recipe.json files name it).
+_EXTRA = ("floor_", "swing_", "terrain_", "heading_")
+_FEEDBACK = tuple(g for g in GAIN_BOUNDS if not g.startswith(_EXTRA))
 LEARN_GROUPS: dict[str, tuple[str, ...]] = {
     "balance": _FEEDBACK,
     "floor": tuple(g for g in GAIN_BOUNDS if g.startswith("floor_")),
     "swing": tuple(g for g in GAIN_BOUNDS if g.startswith("swing_")),
     "terrain": tuple(g for g in GAIN_BOUNDS if g.startswith("terrain_")),
+    "heading": tuple(g for g in GAIN_BOUNDS if g.startswith("heading_")),
     "all": (*_FEEDBACK, "waist_pitch_kp"),
 }
 

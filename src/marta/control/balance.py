@@ -18,7 +18,11 @@ module adds, on top of the gait's targets:
 * **terrain adaptation** from the foot IMUs: a loaded sole that a bump tilts away from the
   gait's own foot attitude at this phase takes its ankle with it, so the tilt stays in the
   ankle and does not reach the leg and the trunk (the opposite of ANK-02's levelling, which
-  turns a sole that cannot move, so the leg above it turns instead).
+  turns a sole that cannot move, so the leg above it turns instead);
+* **heading hold** from the pelvis IMU's yaw: the loaded leg's hip yaw turns the pelvis
+  back towards the heading it had at the first control step, so that a small asymmetry of
+  the gait does not add up to a curved path (the thesis's robot has no yaw feedback: its
+  hip yaw joints hold their pose).
 
 The error is measured against the gait's **own sway**: the pelvis normally swings a few
 degrees every cycle, and feedback on the raw angles would fight the gait. The sway is a
@@ -51,6 +55,7 @@ _ANKLE_ROLL = (_J["left_ankle_roll"], _J["right_ankle_roll"])
 _HIP_PITCH = (_J["left_hip_pitch"], _J["right_hip_pitch"])
 _HIP_ROLL = (_J["left_hip_roll"], _J["right_hip_roll"])
 _KNEE_PITCH = (_J["left_knee_pitch"], _J["right_knee_pitch"])
+_HIP_YAW = (_J["left_hip_yaw"], _J["right_hip_yaw"])
 
 
 @dataclass(frozen=True)
@@ -82,6 +87,11 @@ class BalanceConfig:
             tilt in the ankle, so the leg keeps its attitude (1: all of it); negative levels
             the sole, as ANK-02 does.
         terrain_roll: The same for ankle roll and the foot's roll [rad/rad].
+        heading_yaw: Heading hold: each foot's hip yaw moves by this times the pelvis's yaw
+            error (its yaw minus the first control step's, low-pass filtered over one gait
+            period, which averages out the gait's own yaw swing), times the foot's share of
+            the pad load [rad/rad]. Positive: a loaded foot stands still on the floor, so
+            its hip yaw turns the pelvis back (yaw joints turn about +z).
         limit_rad: Largest correction of any one joint [rad].
         integral_limit: Largest |integral| of an error [rad·s].
     """
@@ -101,6 +111,7 @@ class BalanceConfig:
     swing_toe: float = 0.0
     terrain_pitch: float = 0.0
     terrain_roll: float = 0.0
+    heading_yaw: float = 0.0
     limit_rad: float = 0.3
     integral_limit: float = 0.5
 
@@ -125,8 +136,8 @@ class BalanceConfig:
     def to_dict(self) -> dict[str, float]:
         """JSON form.
 
-        The floor, swing and terrain settings appear only when they differ from their
-        defaults, so that older experiments keep their hash.
+        The floor, swing, terrain and heading settings appear only when they differ from
+        their defaults, so that older experiments keep their hash.
         """
         d = asdict(self)
         if (self.floor_pitch, self.floor_roll, self.floor_tau_s) == (0.0, 0.0, 0.3):
@@ -138,6 +149,8 @@ class BalanceConfig:
         if (self.terrain_pitch, self.terrain_roll) == (0.0, 0.0):
             d.pop("terrain_pitch")
             d.pop("terrain_roll")
+        if self.heading_yaw == 0.0:
+            d.pop("heading_yaw")
         return d
 
 
@@ -165,6 +178,7 @@ GAIN_BOUNDS: dict[str, tuple[float, float]] = {
     "swing_toe": (-0.3, 0.3),
     "terrain_pitch": (-1.0, 1.5),
     "terrain_roll": (-1.0, 1.5),
+    "heading_yaw": (-1.0, 3.0),
 }
 
 
@@ -178,9 +192,19 @@ class BalanceController:
             pitch, roll, right pitch, roll) per phase bin, shape (`SWAY_BINS`,
             `SWAY_COLUMNS`) [rad, rad/s], at full amplitude (d_f = 1).
         ctrl_dt: Control period [s].
+        home: The 25 home targets [rad]: the heading hold writes the hip yaw targets as their
+            home value plus its correction (no other part drives them, so `out` keeps
+            whatever was last written there). None: 0.
     """
 
-    def __init__(self, config: BalanceConfig, period_s: float, sway: np.ndarray, ctrl_dt: float):
+    def __init__(
+        self,
+        config: BalanceConfig,
+        period_s: float,
+        sway: np.ndarray,
+        ctrl_dt: float,
+        home: np.ndarray | None = None,
+    ):
         if sway.shape != (SWAY_BINS, SWAY_COLUMNS):
             raise ValueError(
                 f"sway must have shape ({SWAY_BINS}, {SWAY_COLUMNS}), got {sway.shape}"
@@ -201,11 +225,19 @@ class BalanceController:
         #: Whether `act` reads the feet's IMUs (the floor feed-forward or the terrain
         #: adaptation is on); the controller's `reads` declares them from this.
         self.reads_feet = self.uses_floor or self._terrain
+        self._heading = config.heading_yaw != 0.0
+        self._yaw_home = (0.0, 0.0) if home is None else (float(home[_HIP_YAW[0]]),
+                                                          float(home[_HIP_YAW[1]]))  # fmt: skip
+        self._yaw_alpha = min(1.0, ctrl_dt / period_s)  # the filter's time constant: T
+        self._yaw0: float | None = None
+        self._ey = 0.0
 
     def reset(self) -> None:
-        """Clear the integrals and the floor estimate."""
+        """Clear the integrals, the floor estimate and the heading reference."""
         self._ip = self._ir = 0.0
         self._floor = None
+        self._yaw0 = None
+        self._ey = 0.0
 
     def act(self, state: RobotState, out: np.ndarray, t: float, d_f: float) -> None:
         """Correct `out` in place.
@@ -244,6 +276,8 @@ class BalanceController:
         if self._terrain:
             feet = self._feet[k]
             foot_rpy = (state.imu_rpy[_FOOT_IMU[0]].tolist(), state.imu_rpy[_FOOT_IMU[1]].tolist())
+        if self._heading:
+            self._heading_hold(rpy[2], share, total, out)
         for side in (0, 1):
             w = share[side]
             out[_ANKLE_PITCH[side]] += _clip(w * ank_p - c.floor_pitch * floor_p, lim)
@@ -269,6 +303,21 @@ class BalanceController:
                 out[_KNEE_PITCH[side]] -= lift
                 out[_HIP_PITCH[side]] += 0.5 * lift
                 out[_ANKLE_PITCH[side]] += 0.5 * lift + _clip(gate * c.swing_toe, lim)
+
+    def _heading_hold(
+        self, yaw: float, share: tuple[float, float], total: float, out: np.ndarray
+    ) -> None:
+        """Write the hip yaw targets: home plus the heading correction of the loaded legs."""
+        if self._yaw0 is None:
+            self._yaw0 = yaw
+        e = math.remainder(yaw - self._yaw0, math.tau)  # wrapped: the error, not the turns
+        self._ey += self._yaw_alpha * (e - self._ey)
+        c = self.config
+        for side in (0, 1):
+            # Airborne or unloaded: no foot to turn the pelvis against, so no correction.
+            w = share[side] if total >= 1.0 else 0.0
+            corr = _clip(w * c.heading_yaw * self._ey, c.limit_rad)
+            out[_HIP_YAW[side]] = self._yaw_home[side] + corr
 
     def _floor_estimate(
         self, state: RobotState, share: tuple[float, float], total: float

@@ -137,7 +137,9 @@ class DecoupledController:
         if config.balance.active and self.tfs is not None:
             if sway is None:
                 raise ValueError("the balance feedback needs the gait's nominal sway")
-            self.balance = BalanceController(config.balance, self.tfs.period, sway, ctrl_dt)
+            self.balance = BalanceController(
+                config.balance, self.tfs.period, sway, ctrl_dt, home=self.home
+            )
 
     @property
     def reads(self) -> StateReads:
