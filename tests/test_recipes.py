@@ -721,6 +721,111 @@ def test_polish_values_set_a_gain_the_stage_does_not_learn(tmp_path, monkeypatch
     assert "kept kd_roll ×1, terrain 0.3" in page
 
 
+class _ScoreBar(_KdBar):
+    """`check_bar` stand-in: bumps survival 0.5, +0.2 with the terrain adaptation on, +0.25
+    with twice the first kd_roll; it passes at 0.9 and stops below `stop_below` as the real."""
+
+    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts,
+                 stop_below=None):  # fmt: skip
+        from marta.robustness import SURVIVAL_BAR, BarResult
+
+        b = gait.experiment.controller.balance
+        self.calls.append((b.kd_roll, b.terrain_pitch))
+        self.stops.append(stop_below)
+        kd0 = self.calls[0][0]
+        survival = 0.5 + 0.2 * (b.terrain_pitch == 0.3) + 0.25 * (abs(b.kd_roll - 2 * kd0) < 1e-12)
+        settings = {"seed": seed, "trials": trials}
+        if stop_below is not None and min(1.0, survival / SURVIVAL_BAR) < stop_below:
+            return BarResult([], False, settings, Path(out_dir), stopped_below=stop_below)
+        ok = survival >= SURVIVAL_BAR
+        items = [{"item": "bumps", "survival": survival, "passed": ok, "per_variant": {}}]
+        return BarResult(items, ok, settings, Path(out_dir))
+
+
+@pytest.mark.slow
+def test_coordinate_polish_walks_one_dimension_at_a_time_from_the_best_so_far(
+    tmp_path, monkeypatch
+):
+    from marta import robustness
+
+    fake = _ScoreBar()
+    monkeypatch.setattr(robustness, "check_bar", fake)
+    stage = replace(POLISHED.stages[1], polish={"kd_roll": (1.0, 2.0, 3.0)},
+                    polish_values={"terrain": (0.0, 0.3)}, polish_search="coordinate")  # fmt: skip
+    assert Stage.from_dict(json.loads(json.dumps(stage.to_dict()))) == stage
+    assert "polish_search" not in POLISHED.stages[1].to_dict()  # old recipe.json files
+    root = tmp_path / "r"
+    res = train_recipe(replace(POLISHED, stages=(POLISHED.stages[0], stage)), root, seed=6,
+                       backend="serial", progress=False, report=False, say=_quiet)  # fmt: skip
+    kd = fake.calls[0][0]
+    # Unchanged; the set dimension (terrain 0.3 is better, kept); then kd_roll's other two
+    # with it: 4 walks, not 6; then the gate on the chosen one.
+    assert fake.calls == [(kd, 0.0), (kd, 0.3), (2 * kd, 0.3), (3 * kd, 0.3), (2 * kd, 0.3)]
+    polish = json.loads((root / "stages/02-walk" / POLISH).read_text())
+    assert polish["chosen"] == 2 and len(polish["combinations"]) == 4
+    assert polish["combinations"][3].get("pruned")  # 0.7 below the best weakest, 0.95 / 0.9
+    assert res.stages[1].polish == {"kd_roll": 2.0, "terrain": 0.3}
+    # Resumed with the polish cut short after its second walk, it takes the same path.
+    for f in ("polish.json", "polish/v02.json", "polish/v03.json", "gate.json",
+              "gate/c00.json"):  # fmt: skip
+        (root / "stages/02-walk" / f).unlink()
+    (root / "best.json").unlink()
+    n = len(fake.calls)
+    again = resume_recipe(root, backend="serial", progress=False, say=_quiet)
+    assert fake.calls[n:] == [(2 * kd, 0.3), (3 * kd, 0.3), (2 * kd, 0.3)]
+    assert again.best == res.best
+    with pytest.raises(MartaInputError, match="polish_search = 'random'; allowed: grid, coord"):
+        bad = replace(stage, polish_search="random")
+        train_recipe(replace(POLISHED, stages=(POLISHED.stages[0], bad)), tmp_path / "x",
+                     seed=1, progress=False, report=False, say=_quiet)  # fmt: skip
+
+
+class _PeriodBar(_KdBar):
+    """`check_bar` stand-in that passes only for 0.9 of the first gait period it walks."""
+
+    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts,
+                 stop_below=None):  # fmt: skip
+        from marta.robustness import BarResult
+
+        self.calls.append((float(gait.genome[0]), seed))  # T, the first gene [s]
+        ok = abs(self.calls[-1][0] - 0.9 * self.calls[0][0]) < 1e-12
+        items = [{"item": "flat", "survival": 1.0 if ok else 0.5, "passed": ok,
+                  "per_variant": {}}]  # fmt: skip
+        return BarResult(items, ok, {"seed": seed, "trials": trials}, Path(out_dir))
+
+
+@pytest.mark.slow
+def test_polish_multiplies_a_tfs_gene_and_the_gait_keeps_it(tmp_path, monkeypatch):
+    from marta import robustness
+
+    fake = _PeriodBar()
+    monkeypatch.setattr(robustness, "check_bar", fake)
+    stage = replace(POLISHED.stages[1], polish={"T": (1.0, 0.9)})
+    root = tmp_path / "r"
+    res = train_recipe(replace(POLISHED, stages=(POLISHED.stages[0], stage)), root, seed=6,
+                       backend="serial", progress=False, report=False, say=_quiet)  # fmt: skip
+    t0, pseed, gseed = fake.calls[0][0], polish_settings(6, 1)[0], gate_settings(6)[0]
+    assert fake.calls == [(t0, pseed), (0.9 * t0, pseed), (0.9 * t0, gseed)]  # then the gate
+    polish = json.loads((root / "stages/02-walk" / POLISH).read_text())
+    assert polish["chosen"] == 1 and polish["combinations"][1]["genes"] == {"T": 0.9 * t0}
+    assert polish["combinations"][0]["genes"] == {"T": t0}  # x1: the pick's own
+    assert res.stages[1].polish == {"T": 0.9} and res.stages[1].gate["passed"]
+    best = json.loads((root / "best.json").read_text())
+    assert best["genome"]["T"] == 0.9 * t0
+    _, _, outs = stage_outcomes(root)  # read back from the files, the same pick
+    assert outs[1].pick == res.stages[1].pick and outs[1].pick[0] == 0.9 * t0
+
+
+def test_a_polished_gene_stays_in_the_genomes_bounds():
+    from marta.control.tfs import LOWER, UPPER
+    from marta.recipes import _polish_genes
+
+    pick = list((LOWER + UPPER) / 2)
+    assert _polish_genes(pick, {"T": 1.1, "kd_roll": 2.0}) == {"T": pick[0] * 1.1}  # genes only
+    assert _polish_genes(pick, {"T": 1e-3}) == {"T": LOWER[0]}
+    assert _polish_genes(pick, {"T": 10.0}) == {"T": UPPER[0]}
+
+
 def test_polish_ranks_the_weakest_item_first_not_items_passed():
     def doc(bumps: float, dx: float) -> dict:
         items = [{"item": "bumps", "survival": bumps, "passed": bumps >= 0.9},
@@ -750,7 +855,7 @@ def test_polish_settings_are_off_training_the_gate_and_the_bar():
 def test_bad_polish_is_refused_before_anything_runs(tmp_path):
     walk = POLISHED.stages[1]
     for bad, msg in (
-        ({"polish": {"swing_lift": (2.0,)}}, "polish names 'swing_lift', which it does not learn"),
+        ({"polish": {"swing_lift": (2.0,)}}, "polish names 'swing_lift', which is neither a TFS"),
         ({"polish": {"kd_roll": (0.0,)}}, r"polish 'kd_roll' = \[0.0\]; allowed: one or more"),
         ({"polish": {"kd_roll": ()}}, "allowed: one or more multipliers"),
         ({"polish_trials": 0}, "polish_trials = 0; allowed: 1-1000"),

@@ -142,12 +142,14 @@ class Stage:
             start) is that candidate, else the one with the best `gate_score`, the earlier
             in the ranking on a tie. 1: the re-test's first only. Candidates of one stage
             pass different items (RESULTS §20).
-        polish: Multipliers to try on some of the pick's learned gains after its re-test,
-            e.g. ``{"kd_roll": (1.0, 1.5, 2.0)}``: every combination is walked through the
-            bar's items on trials of the stage's own (`polish_settings`: neither the
-            gate's nor the bar's), and the one with the best `polish_score` (its weakest
-            item first; the unchanged gains on a tie) is the pick's (``polish.json``).
-            Each name must be in `learn`.
+        polish: Multipliers to try on some of the pick's learned gains or TFS genes after
+            its re-test, e.g. ``{"kd_roll": (1.0, 1.5, 2.0), "T": (1.0, 0.97)}``: every
+            combination is walked through the bar's items on trials of the stage's own
+            (`polish_settings`: neither the gate's nor the bar's), and the one with the
+            best `polish_score` (its weakest item first; the unchanged gains on a tie) is
+            the pick's (``polish.json``). Each name must be in `learn` or a gene
+            (`control.tfs.GENE_NAMES`; a multiplied gene is clipped into the genome's
+            bounds).
             Why: training's few trials per condition cannot see a gain that lifts bump
             survival by 15 points on fresh layouts (RESULTS §20).
         polish_values: Values (not multipliers) to try for gains the stage does not
@@ -156,6 +158,11 @@ class Stage:
             it takes the value); the first value must be the gains' own in the stage's
             experiment, so that the first combination is the unchanged pick.
         polish_trials: Trials per bar item of each polished combination.
+        polish_search: "grid" (every combination of `polish` and `polish_values`) or
+            "coordinate" (the unchanged pick, then one dimension at a time: each of its
+            other values with the best so far, whose best goes on; `polish_values`'
+            dimensions first, then `polish`'s): 1 + sum(n_i - 1) walks instead of
+            prod(n_i), so that five two-valued dimensions cost 6 walks, not 32.
     """
 
     name: str
@@ -187,6 +194,7 @@ class Stage:
     polish: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     polish_values: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     polish_trials: int = 10
+    polish_search: str = "grid"
 
     @property
     def polishes(self) -> bool:
@@ -293,6 +301,7 @@ class Stage:
                 else {}  # absent from the recipe.json files made before it existed
             ),
             "polish_trials": self.polish_trials,
+            **({"polish_search": self.polish_search} if self.polish_search != "grid" else {}),
         }
 
     @classmethod
@@ -648,10 +657,10 @@ def stage_config(
     if stage.scan_trials < 0:
         raise MartaInputError(f"stage {stage.name}: scan_trials = {stage.scan_trials} must be >= 0")
     for name, values in stage.polish.items():
-        if name not in learn:
+        if name not in learn and name not in GENE_NAMES:
             raise MartaInputError(
-                f"stage {stage.name}: polish names {name!r}, which it does not learn; "
-                f"allowed: {', '.join(learn) or 'none (the stage learns no gain)'}"
+                f"stage {stage.name}: polish names {name!r}, which is neither a TFS gene nor "
+                f"a gain it learns; allowed: {', '.join([*GENE_NAMES, *learn])}"
             )
         if not values or any(not (math.isfinite(v) and 0.0 < v <= 10.0) for v in values):
             raise MartaInputError(
@@ -661,6 +670,11 @@ def stage_config(
     pt = stage.polish_trials
     if stage.polishes and (isinstance(pt, bool) or not isinstance(pt, int) or not 1 <= pt <= 1000):
         raise MartaInputError(f"stage {stage.name}: polish_trials = {pt!r}; allowed: 1-1000")
+    if stage.polish_search not in ("grid", "coordinate"):
+        raise MartaInputError(
+            f"stage {stage.name}: polish_search = {stage.polish_search!r}; allowed: grid, "
+            "coordinate"
+        )
     if stage.polishes and stage.select_top == 0:
         raise MartaInputError(f"stage {stage.name}: polish needs a re-test (select_top >= 1)")
     options = dict(stage.options)
@@ -1226,13 +1240,16 @@ def _polish_values(stage: Stage, combo: Sequence[float]) -> dict[str, float]:
 def _polish(
     recipe: Recipe, seed: int, outcomes: list[StageOutcome], root: Path, walk: _Walk
 ) -> dict[str, Any]:
-    """Walk the last outcome's pick with each combination of `Stage.polish`'s multipliers.
+    """Walk the last outcome's pick with combinations of the stage's polish.
 
-    Returns ``polish.json``'s content (read back if it exists): the trial seed, layouts
-    and trials, each combination's multipliers, gain values, bar items passed, weakest and
-    mean margins (`polish_score`) and wall time, and `chosen`, the best by `polish_score`
-    (the first, the unchanged gains, on a tie). Each combination's result is kept as it finishes
-    (``polish/vNN.json``), so a resumed polish walks only the rest.
+    The combinations are of `Stage.polish`'s multipliers and `Stage.polish_values`' values:
+    all of them, or one dimension at a time (`Stage.polish_search`). Returns
+    ``polish.json``'s content (read back if it exists): the trial seed, layouts and trials,
+    each walked combination's multipliers, gain values, gene values (``genes``, when a gene
+    is polished), set values (``set``), bar items passed, weakest and mean margins
+    (`polish_score`) and wall time, and `chosen`, the best by `polish_score` (the earliest
+    walked, the unchanged gains first, on a tie). Each combination's result
+    is kept as it finishes (``polish/vNN.json``), so a resumed polish walks only the rest.
 
     A combination's walk stops as soon as one of its items is certainly weaker than the
     best walked combination's weakest (`check_bar`'s `stop_below`): it cannot be chosen,
@@ -1241,6 +1258,8 @@ def _polish(
     the best weakest item and every other combination walked it shorter, spent 6.2 of its
     7.1 minutes on such walks (RESULTS §21).
     """
+    from marta.control.tfs import GENE_NAMES
+
     o = outcomes[-1]
     if (o.path / POLISH).is_file():
         return read_json_object(o.path / POLISH)
@@ -1250,21 +1269,38 @@ def _polish(
     # The unchanged gains first, so that a tie keeps them: multipliers 1, each set gain at its
     # first value (the pick's own, `_check_polish_values`).
     unchanged = (1.0,) * len(names) + tuple(st.polish_values[n][0] for n in set_names)
-    combos = [unchanged] + [c for c in itertools.product(*grid) if c != unchanged]
+    coordinate = st.polish_search == "coordinate"
+    if coordinate:
+        # The set gains' dimensions first, then the multipliers', each in its mapping's order.
+        order = [*range(len(names), len(grid)), *range(len(names))]
+        count = 1 + sum(len(set(grid[d]) - {unchanged[d]}) for d in order)
+    else:
+        combos = [unchanged] + [c for c in itertools.product(*grid) if c != unchanged]
+        count = len(combos)
     pseed, layouts = polish_settings(seed, o.index)
     walk.say(
         f"stage {o.index + 1} ({o.name}): polishing {', '.join(names + set_names)} of its "
-        f"pick, {len(combos)} combinations through the bar's items, {st.polish_trials} trials "
-        f"each (seed {pseed}, bump layouts {', '.join(map(str, layouts))})"
+        f"pick, {count} combinations{' one dimension at a time' if coordinate else ''} through "
+        f"the bar's items, {st.polish_trials} trials each (seed {pseed}, bump layouts "
+        f"{', '.join(map(str, layouts))})"
     )
     rows: list[dict[str, Any]] = []
     best: float | None = None  # the walked combinations' best weakest margin
-    for v, combo in enumerate(combos):
+    key = ("weakest", "items_passed", "mean_margin")
+
+    def chosen() -> int:  # the best walked combination, the earliest on a tie
+        walked = [v for v, r in enumerate(rows) if not r.get("pruned")]
+        return max(walked, key=lambda v: (*(rows[v][k] for k in key), -v))
+
+    def polish_walk(combo: tuple[float, ...]) -> None:
+        nonlocal best
+        v = len(rows)
         mult, sets = combo[: len(names)], combo[len(names) :]
-        values = {n: o.learned[n] * m for n, m in zip(names, mult, strict=True)}
-        values |= _polish_values(st, sets)
-        cand = replace(o, learned={**o.learned, **values})
         multipliers = dict(zip(names, mult, strict=True))
+        values = {n: o.learned[n] * m for n, m in multipliers.items() if n not in GENE_NAMES}
+        values |= _polish_values(st, sets)
+        genes = _polish_genes(o.pick, multipliers)
+        cand = replace(o, learned={**o.learned, **values}, pick=_with_genes(o.pick, genes))
         chosen_set = dict(zip(set_names, sets, strict=True))
         label = ", ".join([*(f"{n} x{m:g}" for n, m in multipliers.items()),
                            *(f"{n} {x:g}" for n, x in chosen_set.items())]) + ": "  # fmt: skip
@@ -1272,6 +1308,8 @@ def _polish(
                         o.path / POLISH_DIR / f"v{v:02d}", st.polish_trials,
                         (pseed, layouts), walk, label, stop_below=best)  # fmt: skip
         row: dict[str, Any] = {"multipliers": multipliers, "values": values}
+        if genes:
+            row["genes"] = genes
         if chosen_set:
             row["set"] = chosen_set
         if doc.get("stopped_below") is not None:
@@ -1282,45 +1320,88 @@ def _polish(
                     "mean_margin": margin}  # fmt: skip
             best = weakest if best is None else max(best, weakest)
         rows.append(row | {"wall_seconds": float(doc["wall_seconds"])})
-    key = ("weakest", "items_passed", "mean_margin")
-    walked = [v for v, r in enumerate(rows) if not r.get("pruned")]
-    chosen = max(walked, key=lambda v: (*(rows[v][k] for k in key), -v))
+        combos_walked.append(combo)
+
+    combos_walked: list[tuple[float, ...]] = []
+    if coordinate:
+        # From the unchanged pick, each dimension's other values in turn; the best so far
+        # goes on to the next dimension (a result walked is read back on resume, so the
+        # same path is taken again).
+        polish_walk(unchanged)
+        for d in order:
+            here = combos_walked[chosen()]
+            for x in dict.fromkeys(grid[d]):
+                if x != here[d]:
+                    polish_walk((*here[:d], x, *here[d + 1 :]))
+    else:
+        for combo in combos:
+            polish_walk(combo)
+    chosen_v = chosen()
     polish = {
         "seed": pseed,
         "bump_layouts": list(layouts),
         "trials": st.polish_trials,
         "combinations": rows,
-        "chosen": chosen,
+        "chosen": chosen_v,
         "wall_seconds": sum(r["wall_seconds"] for r in rows),
     }
     walk.say(
         f"stage {o.index + 1} ({o.name}): polish chose "
-        f"{rows[chosen]['multipliers'] | rows[chosen].get('set', {})}"
+        f"{rows[chosen_v]['multipliers'] | rows[chosen_v].get('set', {})}"
     )
     atomic_write_json(o.path / POLISH, polish)
     return polish
 
 
+def _polish_genes(pick: Sequence[float], multipliers: Mapping[str, float]) -> dict[str, float]:
+    """The TFS genes `multipliers` scale, by name.
+
+    Each is the pick's gene times its multiplier, clipped into the genome's bounds
+    (`control.tfs.LOWER`, `UPPER`).
+    """
+    from marta.control.tfs import GENE_NAMES, LOWER, UPPER
+
+    out = {}
+    for n, m in multipliers.items():
+        if n in GENE_NAMES:
+            i = GENE_NAMES.index(n)
+            out[n] = float(min(max(pick[i] * m, LOWER[i]), UPPER[i]))
+    return out
+
+
+def _with_genes(pick: Sequence[float], genes: Mapping[str, float]) -> list[float]:
+    """`pick` with some genes set, by name."""
+    from marta.control.tfs import GENE_NAMES
+
+    return [float(genes.get(n, x)) for n, x in zip(GENE_NAMES, pick, strict=True)]
+
+
 def _polished(o: StageOutcome, polish: Mapping[str, Any]) -> StageOutcome:
-    """`o` with the gains its polish chose (its cost, like the gate's, is in its file)."""
+    """`o` with the gains and genes its polish chose (its cost, like the gate's, is in its file)."""
     row = polish["combinations"][int(polish["chosen"])]
     chosen = {**row["multipliers"], **row.get("set", {})}
-    return replace(o, learned={**o.learned, **row["values"]}, polish=chosen)
+    return replace(o, learned={**o.learned, **row["values"]},
+                   pick=_with_genes(o.pick, row.get("genes", {})), polish=chosen)  # fmt: skip
 
 
 def polish_score(doc: Mapping[str, Any]) -> tuple[float, int, float]:
-    """How a polish ranks its combinations: the weakest item first, then `gate_score`.
+    """How a polish ranks its combinations: the weakest item, items passed, the mean margin.
 
-    An item's normalised margin is its survival over `SURVIVAL_BAR` (the flat floor's: the
-    lesser of its fraction up and its distance over the bar's), at most 1; the weakest is
-    the least of them. Items passed first would let a knife-edge item decide: seed 2's
-    harden pick walked the flat floor's 7.00 m unchanged and 6.96-6.98 m with kd_roll
-    doubled, whose bumps rose from 60 % to 73-80 % (RESULTS §20).
+    An item's normalised margin is `robustness.item_margin`: its survival over
+    `SURVIVAL_BAR`, the flat floor's the least of its fraction up, its distance over the
+    bar's and its allowed drift over its drift. The weakest is the least of them, at most
+    1. Items passed first would let a knife-edge item decide: seed 2's harden pick walked
+    the flat floor's 7.00 m unchanged and 6.96-6.98 m with kd_roll doubled, whose bumps
+    rose from 60 % to 73-80 % (RESULTS §20). The mean is over the uncapped margins, so
+    that among combinations whose items all clear the bar the one with the most headroom
+    is kept, speed included: seed 2's pick passed its gate at 7.01 m and walked 6.95 m on
+    the bar (RESULTS §26).
     """
     from marta.robustness import item_margin
 
-    weakest = min([1.0, *(item_margin(i) for i in doc["items"])])
-    return (weakest, *gate_score(doc))
+    margins = [item_margin(i) for i in doc["items"]]
+    weakest = min([1.0, *margins])
+    return weakest, int(doc["items_passed"]), float(np.mean(margins)) if margins else 0.0
 
 
 def gate_score(gate: Mapping[str, Any]) -> tuple[int, float]:

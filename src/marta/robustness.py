@@ -906,12 +906,23 @@ def check_bar(
 def item_margin(item: Mapping[str, Any]) -> float:
     """How near a bar item is to its threshold: 1 at it, above 1 beyond it.
 
-    A survival item's worst variant's survival over `SURVIVAL_BAR`; the flat floor's the
-    lesser of its fraction of trials up and its distance over `BAR_FLAT_DX_M`.
+    A survival item's worst variant's survival over `SURVIVAL_BAR`. The flat floor's, with a
+    trial down, its fraction of trials up (all must stay up); with all up, the lesser of its
+    distance over `BAR_FLAT_DX_M` and, where the item has its mean |dy|
+    (``mean_abs_dy_m``), the drift it may have (`BAR_FLAT_DY_RATIO` dx) over the drift it
+    had: seed 4's harden pick walked 7.23 m and failed its gate on a 1.16 m drift, which the
+    distance alone did not show (RESULTS §27).
     """
     if "survival" in item:
         return float(item["survival"] or 0.0) / SURVIVAL_BAR
-    return min(item["trials_up"] / item["trials"], item["mean_dx_m"] / BAR_FLAT_DX_M)
+    dx = item["mean_dx_m"]
+    if item["trials_up"] < item["trials"]:
+        return min(item["trials_up"] / item["trials"], dx / BAR_FLAT_DX_M)
+    margin = dx / BAR_FLAT_DX_M
+    ady = item.get("mean_abs_dy_m")
+    if ady:  # None (a file from before it was kept) or 0: no drift to measure
+        margin = min(margin, BAR_FLAT_DY_RATIO * dx / ady)
+    return margin
 
 
 def _weakest_bound(
@@ -941,7 +952,9 @@ def _weakest_bound(
         rows = done[flat.key]["trials"]
         up = sum(not t["fell"] for t in rows)
         dx = sum(t["dx_m"] for t in rows) / len(rows)
-        bound = min(bound, item_margin({"trials_up": up, "trials": len(rows), "mean_dx_m": dx}))
+        ady = sum(abs(t["dy_m"]) for t in rows) / len(rows)
+        flat_item = {"trials_up": up, "trials": len(rows), "mean_dx_m": dx, "mean_abs_dy_m": ady}
+        bound = min(bound, item_margin(flat_item))
     return bound
 
 
