@@ -472,9 +472,15 @@ _HARDEN = replace(
     # stage learns: at 0.3 it took 100 fresh bump trials from 70 to 97 % (seed 2's polished
     # pick) and from 62 to 97 % (seed 4's), and both gates to 6 of 6, at 0.1 m less in 35 s
     # (RESULTS §26). kd_roll x2 and x2.5, which only bumps asked for, left the grid to keep it
-    # at 8 combinations (about 6 of the recipe's minutes).
-    polish={"kd_roll": (1.0, 1.5), "waist_pitch_kp": (1.0, 0.3)},
-    polish_values={"terrain": (0.0, 0.3)},
+    # at 8 combinations (about 6 of the recipe's minutes). And the heading hold (0 or 1) and
+    # a 6 % shorter period: held straight, seed 2's pick walked its gate's flat floor at
+    # 7.57 m instead of 7.01 and seed 4's drifted 0.21-0.26 m instead of 1.16, which failed
+    # its gate; the shorter period cost seed 4's bumps and latency (RESULTS §27). Five
+    # two-valued dimensions walked one at a time are 6 walks, fewer than the 8 of three
+    # walked as a grid.
+    polish={"kd_roll": (1.0, 1.5), "waist_pitch_kp": (1.0, 0.3), "T": (1.0, 0.94)},
+    polish_values={"terrain": (0.0, 0.3), "heading": (0.0, 1.0)},
+    polish_search="coordinate",
 )
 
 
