@@ -5,7 +5,8 @@ its TFS genes (``kd_roll=x2``: twice its value; ``kd_roll=0.12``: that value; ``
 10 % shorter period; several, comma-separated). Every variant walks ``--trials`` 20 s
 trials on each 5 mm bump layout of ``--layouts`` (none the bar's) and on the flat floor
 (35 s), trial seed ``--seed``; with ``--slope DIR``, also ``--slope-trials`` trials on a
-3 deg slope rising that way; with ``--gate SEED`` it also walks the gate of recipe seed
+3 deg slope rising that way; with ``--latency-trials N``, N 20 s flat-floor trials with the
+bar's 20 ms of actuator latency; with ``--gate SEED`` it also walks the gate of recipe seed
 SEED (`marta.recipes.gate_settings`: the bar's items on the recipe's own trials).
 
     python scripts/gain_probe.py runs/recipe10/robust_s2b/best.json base kd_roll=x2 \
@@ -67,15 +68,20 @@ def _cell(task: tuple[str, str, int | str, int, int, str]) -> dict:
     """One (variant, floor) cell: a slope direction, a bump layout, or 0 for the flat floor."""
     path, tag, layout, trials, seed, folder = task
     g = variant(marta.load_gait(path), tag)
-    if isinstance(layout, str):
+    latency = 0.0
+    if layout == "latency":
+        floor, scene, seconds, latency = "latency", None, 20.0, 20.0
+    elif isinstance(layout, str):
         floor, scene, seconds = f"slope {layout}", Path(folder) / f"slope_{layout}.xml", 20.0
     elif layout:
         floor, scene, seconds = layout, Path(folder) / f"b{layout}.xml", 20.0
     else:
         floor, scene, seconds = "flat", None, 35.0
-    r = marta.walk(g, trials=trials, seed=seed, seconds=seconds, scene=scene, say=None)
+    r = marta.walk(g, trials=trials, seed=seed, seconds=seconds, scene=scene,
+                   latency_ms=latency, say=None)  # fmt: skip
     return {"variant": tag, "floor": floor, "trials_up": sum(not t["fell"] for t in r.trials),
-            "trials": trials, "mean_dx_m": float(r.mean["dx_m"])}  # fmt: skip
+            "trials": trials, "mean_dx_m": float(r.mean["dx_m"]),
+            "mean_abs_dy_m": float(r.mean["abs_dy_m"])}  # fmt: skip
 
 
 def main() -> None:
@@ -94,6 +100,8 @@ def main() -> None:
         help="also walk 3 deg slopes rising this way, --slope-trials trials",
     )
     ap.add_argument("--slope-trials", type=int, default=20)
+    ap.add_argument("--latency-trials", type=int, default=0,
+                    help="also walk this many 20 s trials with 20 ms of latency")  # fmt: skip
     ap.add_argument("--training", type=int, nargs="*", default=[],
                     help="also score each variant on its experiment's training trials "
                     "(36, FF5) for each of these trial seeds")  # fmt: skip
@@ -116,6 +124,9 @@ def main() -> None:
     if a.slope:
         scenes.write_scene(scenes.slope(3.0, a.slope), folder / f"slope_{a.slope}.xml")
         tasks += [(a.gait, t, a.slope, a.slope_trials, a.seed, str(folder)) for t in a.variants]
+    if a.latency_trials:
+        tasks += [(a.gait, t, "latency", a.latency_trials, a.seed, str(folder))
+                  for t in a.variants]  # fmt: skip
     with ProcessPoolExecutor(a.workers) as ex:
         rows = list(ex.map(_cell, tasks))
     gates = {}
@@ -153,12 +164,15 @@ def main() -> None:
                               "layouts": layouts, "rows": rows, "gates": gates,
                               "training": training})  # fmt: skip
     print(
-        "| variant | bumps (all layouts) | flat 35 s | slope | gate items |\n|---|---|---|---|---|"
+        "| variant | bumps (all layouts) | flat 35 s | slope | latency 20 ms | gate items |\n"
+        "|---|---|---|---|---|---|"
     )
     for t in a.variants:
         bumps = [r for r in rows if r["variant"] == t and isinstance(r["floor"], int)]
         sl = [r for r in rows if r["variant"] == t and str(r["floor"]).startswith("slope")]
         slope = f"{sl[0]['trials_up']}/{sl[0]['trials']}" if sl else ""
+        la = [r for r in rows if r["variant"] == t and r["floor"] == "latency"]
+        lat = f"{la[0]['trials_up']}/{la[0]['trials']}" if la else ""
         flat = next(r for r in rows if r["variant"] == t and r["floor"] == "flat")
         up, n = sum(r["trials_up"] for r in bumps), sum(r["trials"] for r in bumps)
         gate = ""
@@ -168,7 +182,8 @@ def main() -> None:
                 f"{it['item'].split()[0]} {it.get('survival', it.get('mean_dx_m')):.2f}"
                 for it in items) + ")"  # fmt: skip
         print(f"| {t} | {up}/{n} ({up / n:.0%}) | {flat['trials_up']}/{flat['trials']}, "
-              f"{flat['mean_dx_m']:.2f} m | {slope} | {gate} |")  # fmt: skip
+              f"{flat['mean_dx_m']:.2f} m, |dy| {flat['mean_abs_dy_m']:.2f} m | {slope} | "
+              f"{lat} | {gate} |")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -826,6 +826,35 @@ def test_a_polished_gene_stays_in_the_genomes_bounds():
     assert _polish_genes(pick, {"T": 10.0}) == {"T": UPPER[0]}
 
 
+def test_stage_gains_are_set_in_its_experiment_and_its_gait_only(tmp_path):
+    from marta.rundir import CONFIG
+
+    walk = replace(TINY.stages[1], gains={"heading": 1.0, "kd_roll": 0.05})
+    assert Stage.from_dict(json.loads(json.dumps(walk.to_dict()))) == walk
+    assert "gains" not in TINY.stages[1].to_dict()  # old recipe.json files
+    root = tmp_path / "r"
+    train_recipe(replace(TINY, stages=(TINY.stages[0], walk)), root, seed=3, backend="serial",
+                 progress=False, report=False, say=_quiet)  # fmt: skip
+    explore = json.loads((root / "stages/01-explore" / CONFIG).read_text())
+    assert "heading_yaw" not in explore["experiment"]["controller"].get("balance", {})
+    cfg = json.loads((root / "stages/02-walk" / CONFIG).read_text())
+    balance = cfg["experiment"]["controller"]["balance"]
+    assert balance["heading_yaw"] == 1.0 and balance["kd_roll"] == 0.05
+    best = json.loads((root / "best.json").read_text())
+    assert best["experiment"]["controller"]["balance"]["heading_yaw"] == 1.0
+    learned = replace(walk, learn=("balance",))
+    for stage, msg in (
+        (replace(walk, gains={"yaw": 1.0}), "gains names 'yaw'; allowed: balance"),
+        (replace(walk, gains={"heading": 9.0}), r"gains 'heading' = 9.0; allowed: \[-1, 3\]"),
+        (learned, "gains names 'kd_roll', which it learns or polishes"),
+        (replace(walk, gains={"waist_pitch_kp": float("nan")}), "allowed: \\[0.3, 6\\]"),
+    ):
+        with pytest.raises(MartaInputError, match=msg):
+            train_recipe(replace(TINY, stages=(TINY.stages[0], stage)), tmp_path / "x",
+                         seed=1, progress=False, report=False, say=_quiet)  # fmt: skip
+        assert not (tmp_path / "x").exists()
+
+
 def test_polish_ranks_the_weakest_item_first_not_items_passed():
     def doc(bumps: float, dx: float) -> dict:
         items = [{"item": "bumps", "survival": bumps, "passed": bumps >= 0.9},

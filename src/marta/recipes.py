@@ -29,6 +29,7 @@ how the first population is drawn; written once), ``status.json``, ``stages/``,
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import itertools
 import math
@@ -133,6 +134,11 @@ class Stage:
             fitness) is the start (``scan.json``). Each name must be in `learn`. Empty: the
             experiment's (or the earlier stages') values are the start.
         scan_trials: Trials per scanned combination (0: the stage's `trials`).
+        gains: Values of some gains the stage does not learn, set in its experiment before
+            it trains, e.g. ``{"heading": 1.0}``: a learnable gain or a
+            `experiments.LEARN_GROUPS` group (every gain in it takes the value). They are
+            the stage's own: its re-test, polish, gate and gait file have them, a later
+            stage does not (empty: none).
         gate: Walk the stage's pick through the gate, a check of the bar's shape on trials
             of the recipe's own (`gate_settings`); the first gated pick that passes ends
             the recipe, and without one the recipe's gait is the gated pick that passed
@@ -189,6 +195,7 @@ class Stage:
     learn: tuple[str, ...] = ()
     scan: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     scan_trials: int = 0
+    gains: Mapping[str, float] = field(default_factory=dict)
     gate: bool = False
     gate_top: int = 1
     polish: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
@@ -292,6 +299,7 @@ class Stage:
             "learn": list(self.learn),
             "scan": {k: list(v) for k, v in self.scan.items()},
             "scan_trials": self.scan_trials,
+            **({"gains": dict(self.gains)} if self.gains else {}),  # absent from older files
             "gate": self.gate,
             "gate_top": self.gate_top,
             "polish": {k: list(v) for k, v in self.polish.items()},
@@ -313,10 +321,11 @@ class Stage:
                    for k, v in (d.get("polish_values") or {}).items()}  # fmt: skip
         genes = {str(k): (float(v[0]), float(v[1]))
                  for k, v in (d.get("restart_genes") or {}).items()}  # fmt: skip
+        gains = {str(k): float(v) for k, v in (d.get("gains") or {}).items()}
         return cls(**{**d, "options": dict(d.get("options") or {}),
                       "learn": tuple(d.get("learn") or ()), "scan": scan,
                       "polish": polish, "polish_values": pvalues,
-                      "restart_genes": genes})  # fmt: skip
+                      "restart_genes": genes, "gains": gains})  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -472,15 +481,18 @@ _HARDEN = replace(
     # stage learns: at 0.3 it took 100 fresh bump trials from 70 to 97 % (seed 2's polished
     # pick) and from 62 to 97 % (seed 4's), and both gates to 6 of 6, at 0.1 m less in 35 s
     # (RESULTS §26). kd_roll x2 and x2.5, which only bumps asked for, left the grid to keep it
-    # at 8 combinations (about 6 of the recipe's minutes). And the heading hold (0 or 1) and
-    # a 6 % shorter period: held straight, seed 2's pick walked its gate's flat floor at
-    # 7.57 m instead of 7.01 and seed 4's drifted 0.21-0.26 m instead of 1.16, which failed
-    # its gate; the shorter period cost seed 4's bumps and latency (RESULTS §27). Five
-    # two-valued dimensions walked one at a time are 6 walks, fewer than the 8 of three
-    # walked as a grid.
-    polish={"kd_roll": (1.0, 1.5), "waist_pitch_kp": (1.0, 0.3), "T": (1.0, 0.94)},
-    polish_values={"terrain": (0.0, 0.3), "heading": (0.0, 1.0)},
-    polish_search="coordinate",
+    # at 8 combinations (about 6 of the recipe's minutes). The stage trains with the heading
+    # hold on: held straight, seed 2's final gait of RESULTS §26 walked its gate's flat floor
+    # at 7.57 m instead of 7.01 with a 6 % shorter period, and seed 4's drifted 0.26 m
+    # instead of 1.16, which had failed its gate; unheld, the shorter period drifted 1.36 m.
+    # So the period is polished too (x1, 0.94; it suits seed 2's gait and broke seed 4's).
+    # Walked one dimension at a time, the polish could not find it: the heading hold alone
+    # does not make seed 2's pick faster, so it was left off before the period was tried
+    # (RESULTS §27). kd_roll x1.5, which seed 4's latency did not stand (23 of 30 trials
+    # up against 30 at x1), left the grid to keep it at 8 combinations.
+    gains={"heading": 1.0},
+    polish={"waist_pitch_kp": (1.0, 0.3), "T": (1.0, 0.94)},
+    polish_values={"terrain": (0.0, 0.3)},
 )
 
 
@@ -686,6 +698,7 @@ def stage_config(
     options = dict(stage.options)
     exp, _ = resolve_experiment(stage.experiment)
     exp = replace(exp.with_learned(learned or {}), learn=learn)
+    exp = exp.with_learned(_stage_gains(stage))
     _check_polish_values(stage, exp)
     if pick is not None:
         genome = [float(v) for v in pick]  # `resolve` appends the learned gains
@@ -1198,6 +1211,45 @@ def polish_settings(seed: int, index: int) -> tuple[int, tuple[int, ...]]:
     n, k = len(POLISH_LAYOUTS), GATE_LAYOUTS_PER_SEED
     layouts = tuple(POLISH_LAYOUTS[(k * seed + index + i) % n] for i in range(k))
     return stage_seed(seed, index, 4), layouts
+
+
+def _stage_gains(stage: Stage) -> dict[str, float]:
+    """`stage.gains` by gain name (groups expanded).
+
+    Raises:
+        MartaInputError: an unknown name, a value out of its bounds, or a gain the stage
+            learns or polishes.
+    """
+    from marta.experiments import LEARN_GROUPS, LEARNABLE
+
+    out: dict[str, float] = {}
+    polished: set[str] = set()
+    for pname in stage.polish_values:  # a bad name is `_check_polish_values`' to name
+        with contextlib.suppress(MartaInputError):
+            polished |= set(parse_learn((pname,)))
+    for name, value in stage.gains.items():
+        try:
+            members = parse_learn((name,))
+            if not members:
+                raise MartaInputError(name)
+        except MartaInputError:
+            raise MartaInputError(
+                f"stage {stage.name}: gains names {name!r}; allowed: "
+                f"{', '.join([*LEARN_GROUPS, *LEARNABLE])}"
+            ) from None
+        if any(m in parse_learn(stage.learn) or m in stage.polish or m in polished
+               for m in members):  # fmt: skip
+            raise MartaInputError(
+                f"stage {stage.name}: gains names {name!r}, which it learns or polishes"
+            )
+        lo = max(LEARNABLE[m][0] for m in members)
+        hi = min(LEARNABLE[m][1] for m in members)
+        if isinstance(value, bool) or not (math.isfinite(value) and lo <= value <= hi):
+            raise MartaInputError(
+                f"stage {stage.name}: gains {name!r} = {value!r}; allowed: [{lo:g}, {hi:g}]"
+            )
+        out |= {m: float(value) for m in members}
+    return out
 
 
 def _check_polish_values(stage: Stage, exp: Experiment) -> None:
