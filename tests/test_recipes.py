@@ -676,7 +676,7 @@ def test_polish_walks_each_multiplier_and_hands_the_best_gains_to_the_gate(tmp_p
     assert fake.calls[n:] == [(3 * base, pseed), (2 * base, gseed)] and again.best == res.best
     assert fake.stops[n:] == [1.0, None]  # the resumed polish knows the best walked so far
     page = (root / "report.html").read_text()
-    assert "polished: 3 gain combinations on the bar&#x27;s items, 1 stopped once" in page
+    assert "polished: 3 combinations on the bar&#x27;s items, 1 stopped once" in page
 
 
 class _TerrainBar(_KdBar):
@@ -842,6 +842,10 @@ def test_stage_gains_are_set_in_its_experiment_and_its_gait_only(tmp_path):
     assert balance["heading_yaw"] == 1.0 and balance["kd_roll"] == 0.05
     best = json.loads((root / "best.json").read_text())
     assert best["experiment"]["controller"]["balance"]["heading_yaw"] == 1.0
+    from marta.reporting.recipe import write_recipe_report
+
+    page = write_recipe_report(root, video=False, quiet=True).read_text()
+    assert "(with heading 1, kd_roll 0.05)" in page
     learned = replace(walk, learn=("balance",))
     for stage, msg in (
         (replace(walk, gains={"yaw": 1.0}), "gains names 'yaw'; allowed: balance"),

@@ -462,7 +462,7 @@ _HARDEN = replace(
     _TUNE,
     name="harden",
     description="CMA-ES from the tune pick with every ROBUST-O condition walked twice per "
-    "genome: against the winner's curse of one trial per condition",
+    "genome (against the winner's curse of one trial per condition) and the heading hold on",
     generations=4,
     trials=36,
     sigma0=0.005,
@@ -557,8 +557,9 @@ RECIPES: dict[str, Recipe] = {
         "random population -> the thesis's GA, restarted until its pick walks on bent knees -> "
         "CMA-ES walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
         "clearance and the floor feed-forward learned from a scanned start, on five bump "
-        "layouts (ROBUST-O) -> the same on twice the trials, its pick's ankle roll damping, "
-        "waist pitch gain and terrain adaptation polished on the bar's items off the bar; "
+        "layouts (ROBUST-O) -> the same on twice the trials with the heading hold on, its "
+        "pick's waist pitch gain, gait period and terrain adaptation polished on the bar's "
+        "items off the bar; "
         "every stage from the second gated, ending at the first pick that passes the gate "
         "-> the bar",
     ),

@@ -228,6 +228,8 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             float(d["wall_seconds"]) for d in extra
         )
         what = st["description"]
+        if st.get("gains"):  # Stage.gains: set in its experiment, not learned
+            what += " (with " + ", ".join(f"{k} {v:g}" for k, v in st["gains"].items()) + ")"
         if scan:
             chosen = ", ".join(f"{k} {v:g}" for k, v in scan["chosen"].items())
             what += f" (scanned {len(scan['candidates'])} starts; started from {chosen})"
@@ -239,7 +241,7 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             n, mins = len(pol["combinations"]), pol["wall_seconds"] / 60
             pruned = sum(bool(c.get("pruned")) for c in pol["combinations"])
             cut = f", {pruned} stopped once an item fell below the best's weakest" if pruned else ""
-            what += f" (polished: {n} gain combinations on the bar's items{cut}, {mins:.1f} min; "
+            what += f" (polished: {n} combinations on the bar's items{cut}, {mins:.1f} min; "
             what += f"kept {mult})"
         total_ev += ev
         # The gate may have chosen another of the re-test's candidates (Stage.gate_top).
