@@ -462,7 +462,7 @@ _HARDEN = replace(
     _TUNE,
     name="harden",
     description="CMA-ES from the tune pick with every ROBUST-O condition walked twice per "
-    "genome (against the winner's curse of one trial per condition) and the heading hold on",
+    "genome: against the winner's curse of one trial per condition",
     generations=4,
     trials=36,
     sigma0=0.005,
