@@ -245,3 +245,19 @@ def test_a_bump_layout_changes_only_the_bumps_scene():
     same = FACTORS["slope"].build("down", 3.0, 0.0, Context(0.6, 20.0, quick=False))
     assert slope.scene is not None and same.scene is not None
     assert slope.scene[0] == same.scene[0] == "slope_down_3deg"
+
+
+def test_item_margin_sees_the_flat_floors_fall_distance_and_drift():
+    from marta.robustness import item_margin
+
+    def flat(up: int, dx: float, ady: float | None = None) -> dict:
+        d = {"trials_up": up, "trials": 10, "mean_dx_m": dx}
+        return d if ady is None else d | {"mean_abs_dy_m": ady}
+
+    assert item_margin({"survival": 0.81}) == pytest.approx(0.9)
+    assert item_margin(flat(9, 8.0, 0.1)) == pytest.approx(0.9)  # one fall: all must stay up
+    assert item_margin(flat(10, 7.7)) == pytest.approx(1.1)  # uncapped: the headroom counts
+    assert item_margin(flat(10, 7.7, 0.1)) == pytest.approx(1.1)
+    # Seed 4's harden pick on its gate: 7.23 m, but 1.16 m of drift (0.15 x 7.23 = 1.08 m)
+    assert item_margin(flat(10, 7.23, 1.16)) == pytest.approx(0.15 * 7.23 / 1.16)
+    assert item_margin(flat(10, 7.23, 0.0)) == pytest.approx(7.23 / 7.0)
