@@ -481,18 +481,16 @@ _HARDEN = replace(
     # stage learns: at 0.3 it took 100 fresh bump trials from 70 to 97 % (seed 2's polished
     # pick) and from 62 to 97 % (seed 4's), and both gates to 6 of 6, at 0.1 m less in 35 s
     # (RESULTS §26). kd_roll x2 and x2.5, which only bumps asked for, left the grid to keep it
-    # at 8 combinations (about 6 of the recipe's minutes). And the heading hold (0 or 1) with
-    # the period (x1, 0.94): held straight, seed 2's final gait of RESULTS §26 walked its
-    # gate's flat floor at 7.57 m instead of 7.01 with the shorter period, and seed 4's
-    # drifted 0.26 m instead of 1.16, which had failed its gate; unheld, the shorter period
-    # drifted 1.36 m, and it broke seed 4's gait. They help together, so they are crossed in
-    # a grid: walked one dimension at a time, seed 2's polish left the heading hold off
-    # before it tried the period. Trained with the heading hold on (`Stage.gains`), seed 2's
-    # harden stage re-tested slower, less robust candidates (28 of 36 trials up, 6.1 m in
-    # 35 s, against 30 of 36, 6.8 m), so it is set only here (RESULTS §27). kd_roll x1.5,
-    # which seed 4's latency did not stand (23 of 30 trials up, 30 at x1), left the grid:
-    # 16 combinations.
-    polish={"waist_pitch_kp": (1.0, 0.3), "T": (1.0, 0.94)},
+    # at 8 combinations (about 6 of the recipe's minutes). And the heading hold (0 or 1):
+    # held straight, seed 4's final gait of RESULTS §26 drifted 0.26 m instead of 1.16, which
+    # had failed its gate, and seed 2's pick kept it. Crossed in a grid: walked one dimension
+    # at a time, seed 2's polish left it off before trying what needed it. Trained with it on
+    # (`Stage.gains`), seed 2's harden stage re-tested slower, less robust candidates, so it
+    # is set only here. kd_roll x1.5, which seed 4's latency did not stand (23 of 30 trials up,
+    # 30 at x1), and the 6 % shorter period (T x0.94: in seeds 2 and 4's 16-combination
+    # polishes, each of its 8 walks stopped early, 7-9 minutes of each polish) left the grid.
+    # With this grid seeds 2 and 4's picks pass the whole bar (RESULTS §27).
+    polish={"waist_pitch_kp": (1.0, 0.3)},
     polish_values={"terrain": (0.0, 0.3), "heading": (0.0, 1.0)},
 )
 
@@ -558,8 +556,8 @@ RECIPES: dict[str, Recipe] = {
         "random population -> the thesis's GA, restarted until its pick walks on bent knees -> "
         "CMA-ES walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
         "clearance and the floor feed-forward learned from a scanned start, on five bump "
-        "layouts (ROBUST-O) -> the same on twice the trials, its pick's waist pitch gain, gait "
-        "period, terrain adaptation and heading hold polished on the bar's items off the bar; "
+        "layouts (ROBUST-O) -> the same on twice the trials, its pick's waist pitch gain, "
+        "terrain adaptation and heading hold polished on the bar's items off the bar; "
         "every stage from the second gated, ending at the first pick that passes the gate "
         "-> the bar",
     ),
