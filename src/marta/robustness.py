@@ -849,10 +849,7 @@ def check_bar(
             path = _scene_path(out, c.trial)
             if c.trial.scene is not None and path is not None and not path.exists():
                 write_scene(c.trial.scene[1](), path)
-    # The flat floor first: its cell is the longest, and it bounds nothing until it is done,
-    # so walked last it let a walk whose flat floor was its weakest item run to its end
-    # (RESULTS §27). Each cell's trials depend on the seed alone, not on the order.
-    cells = [flat, *(c for cs in grid.values() for c in cs)]
+    cells = [c for cs in grid.values() for c in cs] + [flat]
     stop = None
     if stop_below is not None:
         threshold = float(stop_below)
