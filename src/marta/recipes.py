@@ -1212,6 +1212,30 @@ def polish_settings(seed: int, index: int) -> tuple[int, tuple[int, ...]]:
     return stage_seed(seed, index, 4), layouts
 
 
+def _gain_group(stage: Stage, field_name: str, name: str) -> tuple[tuple[str, ...], float, float]:
+    """The gains a `Stage.gains` or `Stage.polish_values` name stands for, and their bounds.
+
+    The bounds are the narrowest common range of the members' (`experiments.LEARNABLE`).
+
+    Raises:
+        MartaInputError: neither a learnable gain nor a group (the allowed names listed).
+    """
+    from marta.experiments import LEARN_GROUPS, LEARNABLE
+
+    try:
+        members = parse_learn((name,))
+        if not members:  # parse_learn skips an empty name
+            raise MartaInputError(name)
+    except MartaInputError:
+        raise MartaInputError(
+            f"stage {stage.name}: {field_name} names {name!r}; allowed: "
+            f"{', '.join([*LEARN_GROUPS, *LEARNABLE])}"
+        ) from None
+    lo = max(LEARNABLE[m][0] for m in members)
+    hi = min(LEARNABLE[m][1] for m in members)
+    return members, lo, hi
+
+
 def _stage_gains(stage: Stage) -> dict[str, float]:
     """`stage.gains` by gain name (groups expanded).
 
@@ -1219,30 +1243,18 @@ def _stage_gains(stage: Stage) -> dict[str, float]:
         MartaInputError: an unknown name, a value out of its bounds, or a gain the stage
             learns or polishes.
     """
-    from marta.experiments import LEARN_GROUPS, LEARNABLE
-
     out: dict[str, float] = {}
     polished: set[str] = set()
     for pname in stage.polish_values:  # a bad name is `_check_polish_values`' to name
         with contextlib.suppress(MartaInputError):
             polished |= set(parse_learn((pname,)))
     for name, value in stage.gains.items():
-        try:
-            members = parse_learn((name,))
-            if not members:
-                raise MartaInputError(name)
-        except MartaInputError:
-            raise MartaInputError(
-                f"stage {stage.name}: gains names {name!r}; allowed: "
-                f"{', '.join([*LEARN_GROUPS, *LEARNABLE])}"
-            ) from None
+        members, lo, hi = _gain_group(stage, "gains", name)
         if any(m in parse_learn(stage.learn) or m in stage.polish or m in polished
                for m in members):  # fmt: skip
             raise MartaInputError(
                 f"stage {stage.name}: gains names {name!r}, which it learns or polishes"
             )
-        lo = max(LEARNABLE[m][0] for m in members)
-        hi = min(LEARNABLE[m][1] for m in members)
         if isinstance(value, bool) or not (math.isfinite(value) and lo <= value <= hi):
             raise MartaInputError(
                 f"stage {stage.name}: gains {name!r} = {value!r}; allowed: [{lo:g}, {hi:g}]"
@@ -1253,26 +1265,16 @@ def _stage_gains(stage: Stage) -> dict[str, float]:
 
 def _check_polish_values(stage: Stage, exp: Experiment) -> None:
     """Raise MartaInputError unless `stage.polish_values` can be walked from `exp`."""
-    from marta.experiments import LEARN_GROUPS, LEARNABLE
+    from marta.experiments import LEARNABLE
 
     own = replace(exp, learn=tuple(LEARNABLE)).learned_values()
     for name, values in stage.polish_values.items():
-        try:
-            members = parse_learn((name,))
-            if not members:  # parse_learn skips an empty name
-                raise MartaInputError(name)
-        except MartaInputError:
-            raise MartaInputError(
-                f"stage {stage.name}: polish_values names {name!r}; allowed: "
-                f"{', '.join([*LEARN_GROUPS, *LEARNABLE])}"
-            ) from None
+        members, lo, hi = _gain_group(stage, "polish_values", name)
         if any(m in stage.learn or m in stage.polish for m in members):
             raise MartaInputError(
                 f"stage {stage.name}: polish_values names {name!r}, which it learns; "
                 "polish multiplies a learned gain instead"
             )
-        lo = max(LEARNABLE[m][0] for m in members)
-        hi = min(LEARNABLE[m][1] for m in members)
         if not values or any(not (math.isfinite(v) and lo <= v <= hi) for v in values):
             raise MartaInputError(
                 f"stage {stage.name}: polish_values {name!r} = {list(values)}; allowed: one or "
