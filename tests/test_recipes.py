@@ -679,19 +679,24 @@ def test_polish_walks_each_multiplier_and_hands_the_best_gains_to_the_gate(tmp_p
     assert "polished: 3 combinations on the bar&#x27;s items, 1 stopped once" in page
 
 
+def _one_item_bar(item: str, ok: bool, seed: int, trials: int, out_dir):
+    """A `BarResult` of one item: survival 1 and passed, or 0.5 and failed."""
+    from marta.robustness import BarResult
+
+    items = [{"item": item, "survival": 1.0 if ok else 0.5, "passed": ok, "per_variant": {}}]
+    return BarResult(items, ok, {"seed": seed, "trials": trials}, Path(out_dir))
+
+
 class _TerrainBar(_KdBar):
     """`check_bar` stand-in that passes only with the terrain adaptation at 0.3 and kd_roll x1."""
 
     def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts,
                  stop_below=None):  # fmt: skip
-        from marta.robustness import BarResult
 
         b = gait.experiment.controller.balance
         self.calls.append((b.kd_roll, b.terrain_pitch, b.terrain_roll))
         ok = (b.terrain_pitch, b.terrain_roll) == (0.3, 0.3) and len(self.calls) in (2, 5)
-        items = [{"item": "bumps", "survival": 1.0 if ok else 0.5, "passed": ok,
-                  "per_variant": {}}]  # fmt: skip
-        return BarResult(items, ok, {"seed": seed, "trials": trials}, Path(out_dir))
+        return _one_item_bar("bumps", ok, seed, trials, out_dir)
 
 
 @pytest.mark.slow
@@ -785,13 +790,10 @@ class _PeriodBar(_KdBar):
 
     def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts,
                  stop_below=None):  # fmt: skip
-        from marta.robustness import BarResult
 
         self.calls.append((float(gait.genome[0]), seed))  # T, the first gene [s]
         ok = abs(self.calls[-1][0] - 0.9 * self.calls[0][0]) < 1e-12
-        items = [{"item": "flat", "survival": 1.0 if ok else 0.5, "passed": ok,
-                  "per_variant": {}}]  # fmt: skip
-        return BarResult(items, ok, {"seed": seed, "trials": trials}, Path(out_dir))
+        return _one_item_bar("flat", ok, seed, trials, out_dir)
 
 
 @pytest.mark.slow
