@@ -62,9 +62,14 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
         if i >= len(old_stages) or (most is not None and i >= most):
             break
         # The polish and the gate walk after the stage's training and leave it as it was:
-        # a stage that only gained (or lost) them is reused, and resume walks them.
+        # a stage that only gained (or lost) them is reused, and resume walks them. The
+        # restart tests decide only which attempts run: each one's config is checked below.
         after = {"gate": st.gate, "gate_top": st.gate_top, "polish": st.polish,
-                 "polish_values": st.polish_values, "polish_trials": st.polish_trials}  # fmt: skip
+                 "polish_values": st.polish_values, "polish_trials": st.polish_trials,
+                 "max_restarts": st.max_restarts, "restart_min_up": st.restart_min_up,
+                 "restart_min_dx_m": st.restart_min_dx_m, "restart_from": st.restart_from,
+                 "restart_min_period_s": st.restart_min_period_s,
+                 "restart_genes": st.restart_genes}  # fmt: skip
         if replace(Stage.from_dict(old_stages[i]), **after) != st:
             print(f"stage {i + 1} ({st.name}): definition changed; not reused")
             break
@@ -90,6 +95,12 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
             if st.accepts(outcome):
                 break
         if outcome is None:
+            break
+        if not st.accepts(outcome):
+            # Refused under the current tests: resume restarts it (from "first": a fresh
+            # explore stage), so no later stage's start is known here.
+            print(f"stage {i + 1} ({st.name}): its last reused attempt is refused; the "
+                  "stages after it are not reused")  # fmt: skip
             break
         pick, carried = outcome.pick, outcome.learned
         if st.polishes or st.gate_top > 1:

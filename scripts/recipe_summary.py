@@ -60,25 +60,29 @@ def summarise(root: Path, dx_min: float) -> dict:
                     w += float(doc_x["wall_seconds"])
             ev += n
             wall += w
+        # The attempt that went on (recipes.ATTEMPTS): out of restarts, the nearest.
+        went = done[-1] if done else None
+        if done and (first / "attempts.json").is_file():
+            went = done[json.loads((first / "attempts.json").read_text())["chosen"]]
         pick = None
-        if done and (done[-1] / "selection.json").is_file():
+        if went is not None and (went / "selection.json").is_file():
             rank = 0  # the gate may have chosen another candidate (Stage.gate_top)
-            if (done[-1] / "gate.json").is_file():
-                rank = json.loads((done[-1] / "gate.json").read_text()).get("candidate", 0)
-            top = json.loads((done[-1] / "selection.json").read_text())["ranking"][rank]
+            if (went / "gate.json").is_file():
+                rank = json.loads((went / "gate.json").read_text()).get("candidate", 0)
+            top = json.loads((went / "selection.json").read_text())["ranking"][rank]
             pick = {k: top[k] for k in ("trials_up", "trials", "mean_dx_m", "mean_time_s")}
         scan = None
-        if done and (done[-1] / "scan.json").is_file():
-            scan = json.loads((done[-1] / "scan.json").read_text())
+        if went is not None and (went / "scan.json").is_file():
+            scan = json.loads((went / "scan.json").read_text())
             scan = {"chosen": scan["chosen"], "candidates": scan["candidates"]}
         gate = None
-        if done and (done[-1] / "gate.json").is_file():
-            g = json.loads((done[-1] / "gate.json").read_text())
+        if went is not None and (went / "gate.json").is_file():
+            g = json.loads((went / "gate.json").read_text())
             gate = {"items_passed": g["items_passed"], "items": len(g["items"]),
                     "passed": g["passed"]}  # fmt: skip
         polish = None
-        if done and (done[-1] / "polish.json").is_file():
-            pd = json.loads((done[-1] / "polish.json").read_text())
+        if went is not None and (went / "polish.json").is_file():
+            pd = json.loads((went / "polish.json").read_text())
             row = pd["combinations"][pd["chosen"]]
             polish = {**row["multipliers"], **row.get("set", {})}
         stages.append({"name": spec["name"], "attempts": len(done), "evaluations": ev,

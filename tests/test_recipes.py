@@ -328,8 +328,88 @@ def test_a_later_stage_restarts_from_the_previous_stages_next_candidates(tmp_pat
     expect = [genomes[0]] + [g for k, g in enumerate(genomes) if k not in (0, shortest)]
     expect += [genomes[0]] * (4 - len(expect))
     assert [c["optimizer_options"]["x0"][:9] for c in cfgs2] == expect
-    with pytest.raises(MartaInputError, match="restart_from = 'last'; allowed: same, next"):
+    with pytest.raises(MartaInputError, match="restart_from = 'last'; allowed: same, next, first"):
         stage_config(replace(walk, restart_from="last"), 1, genomes[0])
+
+
+def _back_to_first() -> Recipe:
+    """TINY whose walk stage, never accepted, restarts ``from "first"`` once; its explore
+    stage, never accepted either, restarts once per set."""
+    explore = replace(TINY.stages[0], max_restarts=1, restart_min_dx_m=100.0)
+    walk = replace(TINY.stages[1], population=4, seconds=1.0, select_top=1, select_trials=1,
+                   max_restarts=1, restart_min_dx_m=100.0, restart_from="first")  # fmt: skip
+    return replace(TINY, stages=(explore, walk))
+
+
+@pytest.mark.slow
+def test_a_refused_second_stage_sends_the_recipe_back_to_a_fresh_first_stage(tmp_path):
+    recipe = _back_to_first()
+    lines: list[str] = []
+    res = train_recipe(recipe, tmp_path / "r", seed=3, backend="serial", progress=False,
+                       report=False, say=lines.append)  # fmt: skip
+    root = tmp_path / "r"
+    stages = root / "stages"
+    assert sorted(p.name for p in stages.iterdir()) == [
+        "01-explore", "01-explore-r1", "01-explore-r2", "01-explore-r3", "02-walk", "02-walk-r1"
+    ]  # fmt: skip
+    cfg = {p.name: json.loads((p / "config.json").read_text()) for p in stages.iterdir()}
+    # Every explore attempt from a fresh random population on its own seed.
+    assert [cfg[f"01-explore{s}"]["seed"] for s in ("", "-r1", "-r2", "-r3")] == [
+        stage_seed(3, 0, 0, a) for a in range(4)
+    ]
+    assert all(cfg[f"01-explore{s}"]["optimizer_options"] == {} for s in ("", "-r2"))
+    explore = recipe.stages[0]
+    outs = {d: _attempt_outcome(stages / d) for d in cfg if d.startswith("01-")}
+    # Each set's nearest is the start of the walk attempt it was trained for.
+    for walk_dir, pair in (("02-walk", ("01-explore", "01-explore-r1")),
+                           ("02-walk-r1", ("01-explore-r2", "01-explore-r3"))):  # fmt: skip
+        nearest = pair[explore.nearest([outs[d] for d in pair])]
+        assert cfg[walk_dir]["optimizer_options"]["x0"][:9] == outs[nearest].pick
+    assert cfg["02-walk-r1"]["seed"] == stage_seed(3, 1, 0, 1)
+    walks = json.loads((stages / "02-walk/attempts.json").read_text())
+    went_on = walks["chosen"]
+    starts = [a["start_dir"] for a in walks["attempts"]]
+    firsts = json.loads((stages / "01-explore/attempts.json").read_text())
+    assert len(firsts["attempts"]) == 4
+    assert firsts["attempts"][firsts["chosen"]]["dir"] == starts[went_on]
+    # The recipe goes on from the chosen walk attempt's explore pick, at every set's cost.
+    assert res.stages[0].path.name == starts[went_on]
+    assert res.stages[0].attempts == 4 and res.stages[1].attempts == 2
+    assert res.stages[0].evaluations == 4 * (12 + 3)
+    assert any("stage 1 again from a fresh random population" in m for m in lines)
+    read = stage_outcomes(root)[2]
+    assert [(o.path, o.pick, o.evaluations) for o in read] == [
+        (o.path, o.pick, o.evaluations) for o in res.stages
+    ]
+    run_cli("report", str(root), "--no-video", check=True)
+    assert f"2. walk (restart 1, from {starts[1]})" in (root / "report.html").read_text()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("needle", ["restart 1/1: stage 1 again", "stage 2/2: walk, restart 1"])
+def test_a_recipe_sent_back_to_its_first_stage_resumes_to_the_identical_result(tmp_path, needle):
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    recipe = _back_to_first()
+    train_recipe(recipe, ref, seed=3, backend="serial", progress=False, report=False, say=_quiet)
+    stop = _StopAt(needle)
+    with pytest.raises(KeyboardInterrupt):
+        train_recipe(recipe, cut, seed=3, backend="serial", progress=False, report=False,
+                     say=stop)  # fmt: skip
+    assert stop.fired
+    resume_recipe(cut, backend="serial", progress=False, report=False, say=_quiet)
+    assert _files(cut) == _files(ref)
+
+
+def test_restart_from_first_is_for_the_second_stage_after_a_plain_first(tmp_path):
+    recipe = _back_to_first()
+    three = replace(recipe, stages=(*recipe.stages, replace(recipe.stages[1], name="more")))
+    gated = replace(recipe, stages=(replace(recipe.stages[0], gate=True), recipe.stages[1]))
+    for bad in (three, gated):
+        with pytest.raises(MartaInputError, match="restart_from = 'first' is allowed for the "
+                           "second stage only"):  # fmt: skip
+            train_recipe(bad, tmp_path / "x", seed=3, backend="serial", progress=False,
+                         report=False, say=_quiet)  # fmt: skip
+        assert not (tmp_path / "x").exists()
 
 
 def test_accepts_needs_a_walking_retest():

@@ -124,7 +124,11 @@ class Stage:
             K-th re-tested candidate after its pick, in its ranking, among those that meet
             that stage's restart tests, `Stage.meets`; once they run out, the pick again).
             Two walk attempts from seed 4's explore pick settled on its basin's slow step
-            (RESULTS §23); its explore re-test's next candidate is another basin.
+            (RESULTS §23); its explore re-test's next candidate is another basin. Or
+            "first", for the second stage only: restart K trains the first stage again
+            from a fresh random population (its next attempts, under its own restart tests)
+            and starts from that pick. The basin's speed comes with the first stage's pick,
+            and only the second stage's re-test shows it (RESULTS §22, §28).
         learn: Gains the stage learns beside the genome (`Experiment.learn`: the
             walking-balance gains, the waist pitch kp). They start from the previous
             pick's (or the experiment's) values, and later stages keep what was learned.
@@ -517,9 +521,15 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 sigma0=0.02,
                 select_top=10,
                 select_trials=10,
-                # No restarts on a slow pick: from seed 4's explore pick, two more attempts
-                # with fresh seeds re-tested 1.15, 1.26 m (RESULTS §23); the basin's speed
-                # comes with the explore pick, not with the walk stage's draws.
+                # A slow pick sends the recipe back to a fresh explore stage: the basin's
+                # speed comes with the explore pick, not with this stage's draws (from seed
+                # 4's explore pick, two more walk attempts with fresh seeds re-tested 1.15,
+                # 1.26 m; RESULTS §23), and only this stage's re-test shows it. The fast
+                # seeds' walk picks re-tested 2.65-3.13 m, the slow basins' 1.39-1.96 m
+                # (seeds 1, 3, 5; RESULTS §22, §28); no explore re-test parts them.
+                max_restarts=2,
+                restart_min_dx_m=2.3,
+                restart_from="first",
                 # Gated from here on: the walk pick alone passed 4 of 6 bar items for seed
                 # 1, as many as the whole recipe's (RESULTS §18).
                 gate=True,
@@ -656,9 +666,9 @@ def stage_config(
                 f"stage {stage.name}: restart_genes {name!r} = {list(rng)}; allowed: "
                 "[low, high], finite, low <= high"
             )
-    if stage.restart_from not in ("same", "next"):
+    if stage.restart_from not in ("same", "next", "first"):
         raise MartaInputError(
-            f"stage {stage.name}: restart_from = {stage.restart_from!r}; allowed: same, next"
+            f"stage {stage.name}: restart_from = {stage.restart_from!r}; allowed: same, next, first"
         )
     learn = parse_learn(stage.learn)
     for name, values in stage.scan.items():
@@ -1624,6 +1634,128 @@ class _Walk:
     running: Callable[[int], None]  # called as each stage starts (the status file)
 
 
+def _attempt(
+    recipe: Recipe,
+    i: int,
+    attempt: int,
+    seed: int,
+    root: Path,
+    walk: _Walk | None,
+    start: StageOutcome | None,
+    rank: int = 0,
+) -> StageOutcome | None:
+    """Attempt `attempt` of stage `i` from `start` (None: at random), trained if missing.
+
+    None when it has not finished and `walk` is None (read-only).
+    """
+    st = recipe.stages[i]
+    pick = start.pick if start is not None else None
+    carried = start.learned if start is not None else {}
+    path = stage_dir(root, i, st, attempt)
+    if not _stage_done(st, path):
+        if walk is None:
+            return None
+        _train_stage(recipe, i, st, attempt, seed, pick, path, walk, carried, rank)
+    return _outcome(i, st, path, carried)
+
+
+def _first_attempts(
+    recipe: Recipe, seed: int, root: Path, walk: _Walk | None, first: int = 0
+) -> tuple[list[StageOutcome], int] | None:
+    """The first stage's attempts from attempt `first` on, each from a fresh random population.
+
+    Until one is accepted (`Stage.accepts`) or `Stage.max_restarts` restarts are spent, then
+    the `Stage.nearest`. Returns the attempts and the index of the one that goes on, or
+    None when one has not finished and `walk` is None. `first` > 0: a later stage restarting
+    ``from "first"`` asked for another pick (`_lineages`).
+    """
+    st = recipe.stages[0]
+    attempts: list[StageOutcome] = []
+    for n in range(st.max_restarts + 1):
+        o = _attempt(recipe, 0, first + n, seed, root, walk, None)
+        if o is None:
+            return None
+        attempts.append(o)
+        if st.accepts(o):
+            return attempts, n
+        if walk is not None and n < st.max_restarts:
+            count = f"{n + 1}/{st.max_restarts}"
+            if first:
+                count = f"{first + n + 1} ({count} since stage 2 sent it back)"
+            walk.say(
+                f"stage 1 ({st.name}): its pick is refused ({st.refusal(o)}; re-test "
+                f"{_retest_line(o)}); restart {count} from a fresh random population with a "
+                "fresh seed"
+            )
+    chosen = st.nearest(attempts)
+    if walk is not None and chosen != len(attempts) - 1:
+        walk.say(f"stage 1 ({st.name}): out of restarts; attempt {first + chosen + 1} came "
+                 "nearest and goes on")  # fmt: skip
+    return attempts, chosen
+
+
+def _lineages(
+    recipe: Recipe,
+    seed: int,
+    root: Path,
+    walk: _Walk | None,
+    firsts: list[tuple[list[StageOutcome], int]],
+) -> tuple[list[StageOutcome], list[int], int] | None:
+    """The second stage's attempts when it restarts ``from "first"`` (`Stage.restart_from`).
+
+    Attempt K starts from the pick of the first stage's K-th set of attempts (`firsts`,
+    one set per attempt, appended here as they are trained): a refused pick sends the
+    recipe back to a fresh random population. Returns the attempts, the index in `firsts`
+    each started from and the index of the attempt that goes on; None while unfinished and
+    read-only.
+    """
+    st = recipe.stages[1]
+    attempts: list[StageOutcome] = []
+    for k in range(st.max_restarts + 1):
+        if k == len(firsts):
+            if walk is not None:
+                walk.running(0)
+            got = _first_attempts(recipe, seed, root, walk, sum(len(a) for a, _ in firsts))
+            if got is None:
+                return None
+            firsts.append(got)
+            if walk is not None:
+                walk.running(1)
+        ex, chosen_ex = firsts[k]
+        o = _attempt(recipe, 1, k, seed, root, walk, ex[chosen_ex])
+        if o is None:
+            return None
+        attempts.append(o)
+        if st.accepts(o):
+            return attempts, list(range(k + 1)), k
+        if walk is not None and k < st.max_restarts:
+            walk.say(
+                f"stage 2 ({st.name}): its pick is refused ({st.refusal(o)}; re-test "
+                f"{_retest_line(o)}); restart {k + 1}/{st.max_restarts}: stage 1 again from "
+                "a fresh random population, then this stage from its pick"
+            )
+    chosen = st.nearest(attempts)
+    if walk is not None and chosen != len(attempts) - 1:
+        walk.say(f"stage 2 ({st.name}): out of restarts; attempt {chosen + 1} of "
+                 f"{len(attempts)} came nearest and goes on")  # fmt: skip
+    return attempts, list(range(len(attempts))), chosen
+
+
+def _first_outcome(firsts: Sequence[tuple[list[StageOutcome], int]], k: int) -> StageOutcome:
+    """The first stage's outcome when its `k`-th set of attempts goes on.
+
+    That set's pick; the cost (and count) of every set's attempts.
+    """
+    every = [a for ex, _ in firsts for a in ex]
+    ex, chosen = firsts[k]
+    return replace(
+        ex[chosen],
+        evaluations=sum(a.evaluations for a in every),
+        wall_seconds=sum(a.wall_seconds for a in every),
+        attempts=len(every),
+    )
+
+
 def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[StageOutcome]:
     """Each stage's outcome, in order: its accepted attempt, then its polish and gate.
 
@@ -1634,44 +1766,65 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
     an uninterrupted one went on from.
     """
     outcomes: list[StageOutcome] = []
+    firsts: list[tuple[list[StageOutcome], int]] = []  # the first stage's sets of attempts
     for i, st in enumerate(recipe.stages):
         if walk is not None:
             walk.running(i)
         starts = _starts(recipe, i, outcomes)
-        attempts: list[StageOutcome] = []
         # Each attempt's start: its rank in the previous stage's re-test (None: at random).
         ranks: list[int | None] = []
-        for attempt in range(st.max_restarts + 1):
-            rank, start = _start_of(st, starts, attempt)
-            pick = start.pick if start is not None else None
-            carried = start.learned if start is not None else {}
-            path = stage_dir(root, i, st, attempt)
-            if not _stage_done(st, path):
-                if walk is None:
-                    break
-                _train_stage(recipe, i, st, attempt, seed, pick, path, walk, carried, rank)
-            attempts.append(_outcome(i, st, path, carried))
-            ranks.append(None if start is None else rank)
-            if st.accepts(attempts[-1]):
+        start_dirs: list[str] | None = None  # the first stage's attempt each started from
+        if i == 0:
+            got = _first_attempts(recipe, seed, root, walk)
+            if got is None:
                 break
-            if walk is not None and attempt < st.max_restarts:
-                walk.say(
-                    f"stage {i + 1} ({st.name}): its pick is refused ("
-                    f"{st.refusal(attempts[-1])}; re-test {_retest_line(attempts[-1])}); "
-                    f"restart {attempt + 1}/{st.max_restarts} "
-                    f"from {_start_line(st, starts, attempt + 1)} with a fresh seed"
-                )
-        # Finished: accepted, or out of restarts (then the nearest attempt's pick goes on).
-        if not attempts or not (st.accepts(attempts[-1]) or len(attempts) > st.max_restarts):
-            break
-        chosen = len(attempts) - 1 if st.accepts(attempts[-1]) else st.nearest(attempts)
-        chosen_start = _start_of(st, starts, chosen)[1]
-        carried = chosen_start.learned if chosen_start is not None else {}
-        if walk is not None and len(attempts) > 1:
-            _write_attempts(st, attempts, chosen, ranks)
-            if chosen != len(attempts) - 1:
+            firsts.append(got)
+            attempts, chosen = got
+            ranks = [None] * len(attempts)
+        elif i == 1 and st.restart_from == "first":
+            back = _lineages(recipe, seed, root, walk, firsts)
+            if back is None:
+                break
+            attempts, from_first, chosen = back
+            ranks = [0] * len(attempts)
+            start_dirs = [firsts[k][0][firsts[k][1]].path.name for k in from_first]
+            outcomes[0] = _first_outcome(firsts, from_first[chosen])
+            if walk is not None and len(firsts) > 1:
+                every = [a for ex, _ in firsts for a in ex]
+                went_on = sum(len(ex) for ex, _ in firsts[: from_first[chosen]])
+                _write_attempts(recipe.stages[0], every, went_on + firsts[from_first[chosen]][1],
+                                [None] * len(every))  # fmt: skip
+        else:
+            attempts = []
+            for attempt in range(st.max_restarts + 1):
+                rank, start = _start_of(st, starts, attempt)
+                o = _attempt(recipe, i, attempt, seed, root, walk, start, rank)
+                if o is None:
+                    break
+                attempts.append(o)
+                ranks.append(None if start is None else rank)
+                if st.accepts(attempts[-1]):
+                    break
+                if walk is not None and attempt < st.max_restarts:
+                    walk.say(
+                        f"stage {i + 1} ({st.name}): its pick is refused ("
+                        f"{st.refusal(attempts[-1])}; re-test {_retest_line(attempts[-1])}); "
+                        f"restart {attempt + 1}/{st.max_restarts} "
+                        f"from {_start_line(st, starts, attempt + 1)} with a fresh seed"
+                    )
+            # Finished: accepted, or out of restarts (then the nearest attempt goes on).
+            if not attempts or not (st.accepts(attempts[-1]) or len(attempts) > st.max_restarts):
+                break
+            chosen = len(attempts) - 1 if st.accepts(attempts[-1]) else st.nearest(attempts)
+            if walk is not None and chosen != len(attempts) - 1:
                 walk.say(f"stage {i + 1} ({st.name}): out of restarts; attempt {chosen + 1} "
                          f"of {len(attempts)} came nearest and goes on")  # fmt: skip
+        carried = outcomes[-1].learned if outcomes else {}
+        if i and st.restart_from != "first":
+            chosen_start = _start_of(st, starts, chosen)[1]
+            carried = chosen_start.learned if chosen_start is not None else {}
+        if walk is not None and len(attempts) > 1:
+            _write_attempts(st, attempts, chosen, ranks, start_dirs)
         outcomes.append(_merge_attempts(attempts, chosen))
         if st.polishes:
             if walk is not None:
@@ -1841,14 +1994,20 @@ def _retest_line(o: StageOutcome) -> str:
 
 
 def _write_attempts(
-    st: Stage, attempts: list[StageOutcome], chosen: int, ranks: Sequence[int | None]
+    st: Stage,
+    attempts: list[StageOutcome],
+    chosen: int,
+    ranks: Sequence[int | None],
+    start_dirs: Sequence[str] | None = None,
 ) -> None:
     """Write ``attempts.json`` in the stage's first directory.
 
     Each attempt's verdict, its start (``start_rank``: 1 for the previous stage's pick, K
-    for its re-test's K-th candidate; absent for a first stage) and which went on: the
-    report cannot ask `Stage.accepts`.
+    for its re-test's K-th candidate; absent for a first stage; ``start_dir``: the first
+    stage's attempt it started from, for a stage that restarts ``from "first"``) and which
+    went on: the report cannot ask `Stage.accepts`.
     """
+    dirs = list(start_dirs) if start_dirs is not None else [None] * len(attempts)
     atomic_write_json(
         attempts[0].path / ATTEMPTS,
         {
@@ -1856,7 +2015,8 @@ def _write_attempts(
             "attempts": [
                 {"dir": a.path.name, "accepted": st.accepts(a), "retest": a.retest}
                 | ({"start_rank": r + 1} if r is not None else {})
-                for a, r in zip(attempts, ranks, strict=True)
+                | ({"start_dir": d} if d is not None else {})
+                for a, r, d in zip(attempts, ranks, dirs, strict=True)
             ],
             "chosen": chosen,
         },
@@ -1933,7 +2093,15 @@ def run_recipe(
             isinstance(gt, bool) or not isinstance(gt, int) or not 1 <= gt <= 1000
         ):
             raise MartaInputError(f"recipe {recipe.name}: gate_trials = {gt!r}; allowed: 1-1000")
-        for st in recipe.stages:
+        for i, st in enumerate(recipe.stages):
+            if st.restart_from == "first" and (
+                i != 1 or recipe.stages[0].gate or recipe.stages[0].polishes
+            ):
+                # Its restarts re-run the first stage's training only.
+                raise MartaInputError(
+                    f"recipe {recipe.name}, stage {st.name}: restart_from = 'first' is allowed "
+                    "for the second stage only, after a first stage without gate or polish"
+                )
             top, most = st.gate_top, max(1, st.select_top)
             if isinstance(top, bool) or not isinstance(top, int) or not 1 <= top <= most:
                 raise MartaInputError(

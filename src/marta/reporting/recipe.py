@@ -166,9 +166,13 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             # re-tested candidates (Stage.restart_from "next").
             rank = int(verdict.get("start_rank", 1)) if verdict is not None else 1
             if k:
-                name += f" (restart {k}" + (
-                    f", from the previous stage's candidate {rank})" if rank > 1 else ")"
-                )
+                if rank > 1:
+                    name += f" (restart {k}, from the previous stage's candidate {rank})"
+                elif verdict is not None and verdict.get("start_dir"):
+                    # Restarted "from first": the first stage's attempt it started from.
+                    name += f" (restart {k}, from {verdict['start_dir']})"
+                else:
+                    name += f" (restart {k})"
             if verdict is not None:
                 refused, went_on = not verdict["accepted"], k == went_on_k
             else:  # a later attempt exists: this one's pick was refused (`Stage.accepts`)
