@@ -564,7 +564,7 @@ RECIPES: dict[str, Recipe] = {
         "robust",
         _GA_EXPLORE,
         "random population -> the thesis's GA, restarted until its pick walks on bent knees -> "
-        "CMA-ES walks -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
+        "CMA-ES walks, both again while the walk pick is slow -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
         "clearance and the floor feed-forward learned from a scanned start, on five bump "
         "layouts (ROBUST-O) -> the same on twice the trials, its pick's waist pitch gain, "
         "terrain adaptation and heading hold polished on the bar's items off the bar; "
