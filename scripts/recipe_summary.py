@@ -2,10 +2,11 @@
 
 For each recipe directory: the explore attempts it took, the evaluations and wall time up
 to the first walker (an evaluation up in every trial with a mean dx of at least ``--dx``
-metres, counted over every attempt of the first stage), each stage's evaluations and wall
-time, the final pick's re-test, and the bar's items. It prints a markdown table, writes
-``summary.json`` and copies each recipe's small result files (recipe.json, best.json,
-bar.json) into ``--out/<dir name>/``.
+metres, counted over every attempt of the first stage, in stage order: explore attempts that
+a refused walk pick asked for count before the walk attempts), each stage's evaluations and
+wall time (over all its attempts), the pick's re-test (of the attempt that went on), and the
+bar's items. It prints a markdown table, writes ``summary.json`` and copies each recipe's
+small result files (recipe.json, best.json, bar.json) into ``--out/<dir name>/``.
 
     python scripts/recipe_summary.py runs/recipe/robust_s*/ --out results/recipe
 """
