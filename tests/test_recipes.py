@@ -383,6 +383,16 @@ def test_a_refused_second_stage_sends_the_recipe_back_to_a_fresh_first_stage(tmp
     ]
     run_cli("report", str(root), "--no-video", check=True)
     assert f"2. walk (restart 1, from {starts[1]})" in (root / "report.html").read_text()
+    # An explore pick accepted by its own tests whose walk attempt did not go on is named so.
+    easy = replace(recipe.stages[0], restart_min_dx_m=-1e9, restart_min_up=0.0)
+    res2 = train_recipe(replace(recipe, stages=(easy, recipe.stages[1])), tmp_path / "e",
+                        seed=3, backend="serial", progress=False, say=_quiet)  # fmt: skip
+    firsts2 = json.loads((tmp_path / "e/stages/01-explore/attempts.json").read_text())
+    assert [a["dir"] for a in firsts2["attempts"]] == ["01-explore", "01-explore-r1"]
+    assert [a["accepted"] for a in firsts2["attempts"]] == [True, True]
+    assert res2.stages[0].attempts == 2
+    page = (tmp_path / "e/report.html").read_text()
+    assert page.count("accepted, not kept") == 1
 
 
 @pytest.mark.slow

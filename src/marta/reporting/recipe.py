@@ -261,6 +261,10 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
                 "restarted" if s["restarted"] else "out of restarts"
             )
             retest += ", the nearest: went on" if s["went_on"] else ""
+        elif not s["went_on"]:
+            # Accepted, but the next stage's attempt from it did not go on (restart_from
+            # "first": that stage's pick was refused, or another came nearer).
+            retest += "; accepted, not kept: the next stage's attempt from it did not go on"
         rows.append([
             s["name"], what, st["experiment"], st["optimizer"],
             f"{st['trials']} × {st['seconds']:g} s", ev, f"{wall / 60:.1f} min",
