@@ -564,9 +564,10 @@ RECIPES: dict[str, Recipe] = {
         "robust",
         _GA_EXPLORE,
         "random population -> the thesis's GA, restarted until its pick walks on bent knees -> "
-        "CMA-ES walks, both again while the walk pick is slow -> CMA-ES under disturbances -> CMA-ES with the balance gains, the swing "
-        "clearance and the floor feed-forward learned from a scanned start, on five bump "
-        "layouts (ROBUST-O) -> the same on twice the trials, its pick's waist pitch gain, "
+        "CMA-ES walks, both again while the walk pick is slow -> CMA-ES under disturbances -> "
+        "CMA-ES with the balance gains, the swing clearance and the floor feed-forward "
+        "learned from a scanned start, on five bump layouts (ROBUST-O) -> the same on twice "
+        "the trials, its pick's waist pitch gain, "
         "terrain adaptation and heading hold polished on the bar's items off the bar; "
         "every stage from the second gated, ending at the first pick that passes the gate "
         "-> the bar",
@@ -1700,13 +1701,13 @@ def _lineages(
     root: Path,
     walk: _Walk | None,
     firsts: list[tuple[list[StageOutcome], int]],
-) -> tuple[list[StageOutcome], list[int], int] | None:
+) -> tuple[list[StageOutcome], int] | None:
     """The second stage's attempts when it restarts ``from "first"`` (`Stage.restart_from`).
 
     Attempt K starts from the pick of the first stage's K-th set of attempts (`firsts`,
     one set per attempt, appended here as they are trained): a refused pick sends the
-    recipe back to a fresh random population. Returns the attempts, the index in `firsts`
-    each started from and the index of the attempt that goes on; None while unfinished and
+    recipe back to a fresh random population. Returns the attempts (attempt K from
+    ``firsts[K]``) and the index of the one that goes on; None while unfinished and
     read-only.
     """
     st = recipe.stages[1]
@@ -1727,7 +1728,7 @@ def _lineages(
             return None
         attempts.append(o)
         if st.accepts(o):
-            return attempts, list(range(k + 1)), k
+            return attempts, k
         if walk is not None and k < st.max_restarts:
             walk.say(
                 f"stage 2 ({st.name}): its pick is refused ({st.refusal(o)}; re-test "
@@ -1738,7 +1739,7 @@ def _lineages(
     if walk is not None and chosen != len(attempts) - 1:
         walk.say(f"stage 2 ({st.name}): out of restarts; attempt {chosen + 1} of "
                  f"{len(attempts)} came nearest and goes on")  # fmt: skip
-    return attempts, list(range(len(attempts))), chosen
+    return attempts, chosen
 
 
 def _first_outcome(firsts: Sequence[tuple[list[StageOutcome], int]], k: int) -> StageOutcome:
@@ -1785,15 +1786,14 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
             back = _lineages(recipe, seed, root, walk, firsts)
             if back is None:
                 break
-            attempts, from_first, chosen = back
+            attempts, chosen = back
             ranks = [0] * len(attempts)
-            start_dirs = [firsts[k][0][firsts[k][1]].path.name for k in from_first]
-            outcomes[0] = _first_outcome(firsts, from_first[chosen])
+            start_dirs = [ex[k].path.name for ex, k in firsts[: len(attempts)]]
+            outcomes[0] = _first_outcome(firsts, chosen)
             if walk is not None and len(firsts) > 1:
                 every = [a for ex, _ in firsts for a in ex]
-                went_on = sum(len(ex) for ex, _ in firsts[: from_first[chosen]])
-                _write_attempts(recipe.stages[0], every, went_on + firsts[from_first[chosen]][1],
-                                [None] * len(every))  # fmt: skip
+                went_on = sum(len(ex) for ex, _ in firsts[:chosen]) + firsts[chosen][1]
+                _write_attempts(recipe.stages[0], every, went_on, [None] * len(every))
         else:
             attempts = []
             for attempt in range(st.max_restarts + 1):
