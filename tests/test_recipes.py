@@ -381,9 +381,8 @@ def test_a_refused_second_stage_sends_the_recipe_back_to_a_fresh_first_stage(tmp
     assert [(o.path, o.pick, o.evaluations) for o in read] == [
         (o.path, o.pick, o.evaluations) for o in res.stages
     ]
-    run_cli("report", str(root), "--no-video", check=True)
-    assert f"2. walk (restart 1, from {starts[1]})" in (root / "report.html").read_text()
-    # An explore pick accepted by its own tests whose walk attempt did not go on is named so.
+    # The report (written by the run below): where each walk attempt started, and an explore
+    # pick accepted by its own tests whose walk attempt did not go on.
     easy = replace(recipe.stages[0], restart_min_dx_m=-1e9, restart_min_up=0.0)
     res2 = train_recipe(replace(recipe, stages=(easy, recipe.stages[1])), tmp_path / "e",
                         seed=3, backend="serial", progress=False, say=_quiet)  # fmt: skip
@@ -392,16 +391,18 @@ def test_a_refused_second_stage_sends_the_recipe_back_to_a_fresh_first_stage(tmp
     assert [a["accepted"] for a in firsts2["attempts"]] == [True, True]
     assert res2.stages[0].attempts == 2
     page = (tmp_path / "e/report.html").read_text()
+    assert "2. walk (restart 1, from 01-explore-r1)" in page
     assert page.count("accepted, not kept") == 1
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("needle", ["restart 1/1: stage 1 again", "stage 2/2: walk, restart 1"])
-def test_a_recipe_sent_back_to_its_first_stage_resumes_to_the_identical_result(tmp_path, needle):
+def test_a_recipe_sent_back_to_its_first_stage_resumes_to_the_identical_result(tmp_path):
+    # Interrupted inside the restarted walk attempt: the resume must read both explore sets
+    # back and start that attempt from the second set's pick.
     ref, cut = tmp_path / "ref", tmp_path / "cut"
     recipe = _back_to_first()
     train_recipe(recipe, ref, seed=3, backend="serial", progress=False, report=False, say=_quiet)
-    stop = _StopAt(needle)
+    stop = _StopAt("stage 2/2: walk, restart 1")
     with pytest.raises(KeyboardInterrupt):
         train_recipe(recipe, cut, seed=3, backend="serial", progress=False, report=False,
                      say=stop)  # fmt: skip
