@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import functools
 import itertools
 import math
 import os
@@ -1660,6 +1661,66 @@ def _attempt(
     return _outcome(i, st, path, carried)
 
 
+def _attempt_set(
+    recipe: Recipe,
+    i: int,
+    seed: int,
+    root: Path,
+    walk: _Walk | None,
+    start_of: Callable[[int], tuple[int, StageOutcome | None] | None],
+    restart_line: Callable[[int], str],
+    first: int = 0,
+) -> tuple[list[StageOutcome], list[int | None], int] | None:
+    """Stage `i`'s attempts from attempt `first` on, until one is accepted or restarts run out.
+
+    Each is trained if missing (`_attempt`); a refused one is restarted while
+    `Stage.max_restarts` allows, and once they are spent the `Stage.nearest` goes on.
+
+    Args:
+        recipe: The recipe.
+        i: The stage's index.
+        seed: The recipe's seed.
+        root: The recipe directory.
+        walk: How to train a missing attempt; None: read-only.
+        start_of: Attempt n's (n counted from `first`) start and its rank in the previous
+            stage's re-test ((0, None): a random population); None when that start is not
+            there yet and `walk` is None.
+        restart_line: What the refusal line says after "restart " for the restart after
+            attempt n.
+        first: The first attempt's number (its directory's ``-rN``).
+
+    Returns:
+        The attempts, each one's start rank (None: from random) and the index of the one
+        that goes on; None when one has not finished and `walk` is None (read-only).
+    """
+    st = recipe.stages[i]
+    attempts: list[StageOutcome] = []
+    ranks: list[int | None] = []
+    for n in range(st.max_restarts + 1):
+        got = start_of(n)
+        if got is None:
+            return None
+        rank, start = got
+        o = _attempt(recipe, i, first + n, seed, root, walk, start, rank)
+        if o is None:
+            return None
+        attempts.append(o)
+        ranks.append(None if start is None else rank)
+        if st.accepts(o):
+            return attempts, ranks, n
+        if walk is not None and n < st.max_restarts:
+            walk.say(
+                f"stage {i + 1} ({st.name}): its pick is refused ({st.refusal(o)}; re-test "
+                f"{_retest_line(o)}); restart {restart_line(n)}"
+            )
+    chosen = st.nearest(attempts)
+    if walk is not None and chosen != len(attempts) - 1:
+        of = f" of {len(attempts)}" if i else ""
+        walk.say(f"stage {i + 1} ({st.name}): out of restarts; attempt {first + chosen + 1}"
+                 f"{of} came nearest and goes on")  # fmt: skip
+    return attempts, ranks, chosen
+
+
 def _first_attempts(
     recipe: Recipe, seed: int, root: Path, walk: _Walk | None, first: int = 0
 ) -> tuple[list[StageOutcome], int] | None:
@@ -1670,29 +1731,16 @@ def _first_attempts(
     None when one has not finished and `walk` is None. `first` > 0: a later stage restarting
     ``from "first"`` asked for another pick (`_lineages`).
     """
-    st = recipe.stages[0]
-    attempts: list[StageOutcome] = []
-    for n in range(st.max_restarts + 1):
-        o = _attempt(recipe, 0, first + n, seed, root, walk, None)
-        if o is None:
-            return None
-        attempts.append(o)
-        if st.accepts(o):
-            return attempts, n
-        if walk is not None and n < st.max_restarts:
-            count = f"{n + 1}/{st.max_restarts}"
-            if first:
-                count = f"{first + n + 1} ({count} since stage 2 sent it back)"
-            walk.say(
-                f"stage 1 ({st.name}): its pick is refused ({st.refusal(o)}; re-test "
-                f"{_retest_line(o)}); restart {count} from a fresh random population with a "
-                "fresh seed"
-            )
-    chosen = st.nearest(attempts)
-    if walk is not None and chosen != len(attempts) - 1:
-        walk.say(f"stage 1 ({st.name}): out of restarts; attempt {first + chosen + 1} came "
-                 "nearest and goes on")  # fmt: skip
-    return attempts, chosen
+    most = recipe.stages[0].max_restarts
+
+    def line(n: int) -> str:
+        count = f"{n + 1}/{most}"
+        if first:
+            count = f"{first + n + 1} ({count} since stage 2 sent it back)"
+        return f"{count} from a fresh random population with a fresh seed"
+
+    got = _attempt_set(recipe, 0, seed, root, walk, lambda n: (0, None), line, first)
+    return None if got is None else (got[0], got[2])
 
 
 def _lineages(
@@ -1710,9 +1758,9 @@ def _lineages(
     ``firsts[K]``) and the index of the one that goes on; None while unfinished and
     read-only.
     """
-    st = recipe.stages[1]
-    attempts: list[StageOutcome] = []
-    for k in range(st.max_restarts + 1):
+    most = recipe.stages[1].max_restarts
+
+    def start_of(k: int) -> tuple[int, StageOutcome] | None:
         if k == len(firsts):
             if walk is not None:
                 walk.running(0)
@@ -1723,23 +1771,16 @@ def _lineages(
             if walk is not None:
                 walk.running(1)
         ex, chosen_ex = firsts[k]
-        o = _attempt(recipe, 1, k, seed, root, walk, ex[chosen_ex])
-        if o is None:
-            return None
-        attempts.append(o)
-        if st.accepts(o):
-            return attempts, k
-        if walk is not None and k < st.max_restarts:
-            walk.say(
-                f"stage 2 ({st.name}): its pick is refused ({st.refusal(o)}; re-test "
-                f"{_retest_line(o)}); restart {k + 1}/{st.max_restarts}: stage 1 again from "
-                "a fresh random population, then this stage from its pick"
-            )
-    chosen = st.nearest(attempts)
-    if walk is not None and chosen != len(attempts) - 1:
-        walk.say(f"stage 2 ({st.name}): out of restarts; attempt {chosen + 1} of "
-                 f"{len(attempts)} came nearest and goes on")  # fmt: skip
-    return attempts, chosen
+        return 0, ex[chosen_ex]
+
+    def line(k: int) -> str:
+        return (
+            f"{k + 1}/{most}: stage 1 again from a fresh random population, then this stage "
+            "from its pick"
+        )
+
+    got = _attempt_set(recipe, 1, seed, root, walk, start_of, line)
+    return None if got is None else (got[0], got[2])
 
 
 def _first_outcome(firsts: Sequence[tuple[list[StageOutcome], int]], k: int) -> StageOutcome:
@@ -1795,30 +1836,12 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
                 went_on = sum(len(ex) for ex, _ in firsts[:chosen]) + firsts[chosen][1]
                 _write_attempts(recipe.stages[0], every, went_on, [None] * len(every))
         else:
-            attempts = []
-            for attempt in range(st.max_restarts + 1):
-                rank, start = _start_of(st, starts, attempt)
-                o = _attempt(recipe, i, attempt, seed, root, walk, start, rank)
-                if o is None:
-                    break
-                attempts.append(o)
-                ranks.append(None if start is None else rank)
-                if st.accepts(attempts[-1]):
-                    break
-                if walk is not None and attempt < st.max_restarts:
-                    walk.say(
-                        f"stage {i + 1} ({st.name}): its pick is refused ("
-                        f"{st.refusal(attempts[-1])}; re-test {_retest_line(attempts[-1])}); "
-                        f"restart {attempt + 1}/{st.max_restarts} "
-                        f"from {_start_line(st, starts, attempt + 1)} with a fresh seed"
-                    )
-            # Finished: accepted, or out of restarts (then the nearest attempt goes on).
-            if not attempts or not (st.accepts(attempts[-1]) or len(attempts) > st.max_restarts):
+            got_set = _attempt_set(recipe, i, seed, root, walk,
+                                   functools.partial(_start_of, st, starts),
+                                   functools.partial(_restart_line, st, starts))  # fmt: skip
+            if got_set is None:
                 break
-            chosen = len(attempts) - 1 if st.accepts(attempts[-1]) else st.nearest(attempts)
-            if walk is not None and chosen != len(attempts) - 1:
-                walk.say(f"stage {i + 1} ({st.name}): out of restarts; attempt {chosen + 1} "
-                         f"of {len(attempts)} came nearest and goes on")  # fmt: skip
+            attempts, ranks, chosen = got_set
         carried = outcomes[-1].learned if outcomes else {}
         if i and st.restart_from != "first":
             chosen_start = _start_of(st, starts, chosen)[1]
@@ -1897,6 +1920,14 @@ def _start_line(st: Stage, starts: Sequence[tuple[int, StageOutcome]], attempt: 
     if rank == 0:
         return "the same pick"
     return f"the previous stage's candidate {rank + 1} (re-test {_retest_line(start)})"
+
+
+def _restart_line(st: Stage, starts: Sequence[tuple[int, StageOutcome]], attempt: int) -> str:
+    """The refusal line's restart words after attempt `attempt` of a stage after the first."""
+    return (
+        f"{attempt + 1}/{st.max_restarts} from {_start_line(st, starts, attempt + 1)} with a "
+        "fresh seed"
+    )
 
 
 def stage_outcomes(
