@@ -7,7 +7,10 @@ trials on each 5 mm bump layout of ``--layouts`` (none the bar's) and on the fla
 (35 s), trial seed ``--seed``; with ``--slope DIR``, also ``--slope-trials`` trials on a
 3 deg slope rising that way; with ``--latency-trials N``, N 20 s flat-floor trials with the
 bar's 20 ms of actuator latency; with ``--gate SEED`` it also walks the gate of recipe seed
-SEED (`marta.recipes.gate_settings`: the bar's items on the recipe's own trials).
+SEED (`marta.recipes.gate_settings`: the bar's items on the recipe's own trials). With
+``--stage K``, GAIT is a recipe directory and the gait is the pick its stage K had
+(`marta.recipes.pick_gait`, polish and gate included, as `scripts/recipe_bar_curve.py`
+walks it); ``--trials 0`` walks no bump layout or flat floor (the gate only, say).
 
     python scripts/gain_probe.py runs/recipe10/robust_s2b/best.json base kd_roll=x2 \
         --layouts 620-639 --seed 5151 --out runs/probe/kd_roll_s2.json
@@ -26,6 +29,7 @@ import marta
 from marta import scenes
 from marta.atomic import atomic_write_json
 from marta.control.tfs import GENE_NAMES
+from marta.errors import MartaInputError
 from marta.gait import Gait
 from marta.robustness import off_bar_problem
 
@@ -64,6 +68,19 @@ def variant(g: Gait, tag: str) -> Gait:
     return replace(g, experiment=exp.with_learned(waist), genome=genome)
 
 
+def _stage_gait(root: Path, stage: int, out: Path) -> Path:
+    """Write the pick recipe `root`'s stage `stage` (1-based) had beside `out`; its path."""
+    from marta.recipes import pick_gait, stage_outcomes
+
+    recipe, seed, outcomes = stage_outcomes(root)
+    if not 1 <= stage <= len(outcomes):
+        raise ValueError(f"--stage = {stage}: {root} has finished stages 1-{len(outcomes)}")
+    path = out.parent / f"{out.stem}_gait.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(path, pick_gait(recipe, seed, outcomes[:stage], root))
+    return path
+
+
 def _cell(task: tuple[str, str, int | str, int, int, str]) -> dict:
     """One (variant, floor) cell: a slope direction, a bump layout, or 0 for the flat floor."""
     path, tag, layout, trials, seed, folder = task
@@ -87,7 +104,9 @@ def _cell(task: tuple[str, str, int | str, int, int, str]) -> dict:
 def main() -> None:
     """Walk every (variant, floor) cell, then the gates; print a table and write JSON."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("gait")
+    ap.add_argument("gait", help="a gait file, or with --stage a recipe directory")
+    ap.add_argument("--stage", type=int, default=None,
+                    help="probe the pick stage K (1: the first) of recipe GAIT had")  # fmt: skip
     ap.add_argument("variants", nargs="+", help="base, GAIN=xM, GAIN=VALUE[,...]")
     ap.add_argument("--layouts", nargs="+", default=["620-639"], help="seeds or ranges a-b")
     ap.add_argument("--trials", type=int, default=4, help="per layout (and on the flat floor)")
@@ -108,6 +127,13 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args()
+    if a.trials < 0:
+        ap.error(f"--trials = {a.trials} must be >= 0")
+    if a.stage is not None:
+        try:
+            a.gait = str(_stage_gait(Path(a.gait), a.stage, a.out))
+        except (ValueError, MartaInputError) as e:
+            ap.error(str(e))
     layouts = parse_layouts(a.layouts)
     if problem := off_bar_problem(a.seed, layouts):
         ap.error(problem)
@@ -120,6 +146,7 @@ def main() -> None:
     tasks: list[tuple[str, str, int | str, int, int, str]] = [
         (a.gait, t, lay, a.trials, a.seed, str(folder))
         for t, lay in itertools.product(a.variants, [*layouts, 0])
+        if a.trials
     ]
     if a.slope:
         scenes.write_scene(scenes.slope(3.0, a.slope), folder / f"slope_{a.slope}.xml")
@@ -173,7 +200,7 @@ def main() -> None:
         slope = f"{sl[0]['trials_up']}/{sl[0]['trials']}" if sl else ""
         la = [r for r in rows if r["variant"] == t and r["floor"] == "latency"]
         lat = f"{la[0]['trials_up']}/{la[0]['trials']}" if la else ""
-        flat = next(r for r in rows if r["variant"] == t and r["floor"] == "flat")
+        flat = next((r for r in rows if r["variant"] == t and r["floor"] == "flat"), None)
         up, n = sum(r["trials_up"] for r in bumps), sum(r["trials"] for r in bumps)
         gate = ""
         if t in gates:
@@ -181,9 +208,11 @@ def main() -> None:
             gate = f"{gates[t]['items_passed']}/{len(items)} (" + ", ".join(
                 f"{it['item'].split()[0]} {it.get('survival', it.get('mean_dx_m')):.2f}"
                 for it in items) + ")"  # fmt: skip
-        print(f"| {t} | {up}/{n} ({up / n:.0%}) | {flat['trials_up']}/{flat['trials']}, "
-              f"{flat['mean_dx_m']:.2f} m, |dy| {flat['mean_abs_dy_m']:.2f} m | {slope} | "
-              f"{lat} | {gate} |")  # fmt: skip
+        bump_cell = f"{up}/{n} ({up / n:.0%})" if n else ""
+        flat_cell = "" if flat is None else (
+            f"{flat['trials_up']}/{flat['trials']}, {flat['mean_dx_m']:.2f} m, "
+            f"|dy| {flat['mean_abs_dy_m']:.2f} m")  # fmt: skip
+        print(f"| {t} | {bump_cell} | {flat_cell} | {slope} | {lat} | {gate} |")
 
 
 if __name__ == "__main__":
