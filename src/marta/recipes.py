@@ -494,11 +494,8 @@ _HARDEN = replace(
     # is set only here. kd_roll x1.5, which seed 4's latency did not stand (23 of 30 trials up,
     # 30 at x1), and the 6 % shorter period (T x0.94: in seeds 2 and 4's 16-combination
     # polishes, each of its 8 walks stopped early, 7-9 minutes of each polish) left the grid.
-    # With this grid seeds 2 and 4's picks pass the whole bar (RESULTS §27). The waist at
-    # 0.1 as well: seed 6's fast pick, polished to 0.3, stayed up in 15 of 30 trials with
-    # 20 ms of latency and failed its gate on them; at 0.1, 30 of 30 and the gate 6 of 6
-    # (RESULTS §29). Last in the grid, so the walks before it are the same as without it.
-    polish={"waist_pitch_kp": (1.0, 0.3, 0.1)},
+    # With this grid seeds 2 and 4's picks pass the whole bar (RESULTS §27).
+    polish={"waist_pitch_kp": (1.0, 0.3)},
     polish_values={"terrain": (0.0, 0.3), "heading": (0.0, 1.0)},
 )
 
