@@ -817,6 +817,66 @@ def test_polish_values_set_a_gain_the_stage_does_not_learn(tmp_path, monkeypatch
     assert "kept kd_roll ×1, terrain 0.3" in page
 
 
+class _FreshTrialsBar(_KdBar):
+    """`check_bar` stand-in: on the polish's trials both kd_roll x1 (survival 0.9) and x2 (1.0)
+    pass; on the gate's, only x1 does (x2: 0.5), as seed 4's two 6/6 polish combinations."""
+
+    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts,
+                 stop_below=None):  # fmt: skip
+        from marta.robustness import SURVIVAL_BAR, BarResult
+
+        kd = gait.experiment.controller.balance.kd_roll
+        gate = Path(out_dir).parent.name == "gate"
+        self.calls.append((kd, "gate" if gate else "polish"))
+        doubled = abs(kd - 2.0 * self.calls[0][0]) < 1e-12
+        survival = (0.5 if gate else 1.0) if doubled else 0.9
+        items = [{"item": "bumps", "survival": survival, "passed": survival >= SURVIVAL_BAR,
+                  "per_variant": {}}]  # fmt: skip
+        return BarResult(items, items[0]["passed"], {"seed": seed, "trials": trials},
+                         Path(out_dir))  # fmt: skip
+
+
+@pytest.mark.slow
+def test_a_polished_pick_that_fails_its_gate_hands_the_gate_the_next_passing_combination(
+    tmp_path, monkeypatch
+):
+    from marta import robustness
+
+    fake = _FreshTrialsBar()
+    monkeypatch.setattr(robustness, "check_bar", fake)
+    stage = replace(POLISHED.stages[1], polish={"kd_roll": (1.0, 2.0, 3.0)}, gate_top=2)
+    root = tmp_path / "r"
+    res = train_recipe(replace(POLISHED, stages=(POLISHED.stages[0], stage)), root, seed=6,
+                       backend="serial", progress=False, say=_quiet)  # fmt: skip
+    kd = fake.calls[0][0]
+    # x2 has the most headroom on the polish's trials and is its choice; it fails the gate,
+    # so x1 (the other that passed every item there) walks it next; x3 (failed) never does.
+    assert fake.calls == [(kd, "polish"), (2 * kd, "polish"), (3 * kd, "polish"),
+                          (2 * kd, "gate"), (kd, "gate")]  # fmt: skip
+    walk = root / "stages/02-walk"
+    assert json.loads((walk / POLISH).read_text())["chosen"] == 1  # the polish's own choice
+    gate = json.loads((walk / GATE).read_text())
+    assert gate["passed"] and gate["polish_choice"] == 0 and gate["candidate"] == 0
+    assert [c["combination"] for c in gate["candidates"]] == [1, 0]
+    assert res.stages[1].polish == {"kd_roll": 1.0} and res.stages[1].gate["passed"]
+    best = json.loads((root / "best.json").read_text())
+    assert best["learned"]["kd_roll"] == kd
+    assert (
+        "kept kd_roll ×1; the polish&#x27;s first choice failed its gate"
+        in (root / "report.html").read_text()
+    )
+    # Read back, the outcome is the same (the combination the gate kept).
+    assert stage_outcomes(root)[2][1].polish == {"kd_roll": 1.0}
+    # With gate_top 1 the gate walks the polish's choice only, as before.
+    fake1 = _FreshTrialsBar()
+    monkeypatch.setattr(robustness, "check_bar", fake1)
+    one = train_recipe(POLISHED, tmp_path / "one", seed=6, backend="serial", progress=False,
+                       report=False, say=_quiet)  # fmt: skip
+    assert [c for c in fake1.calls if c[1] == "gate"] == [(2 * kd, "gate")]
+    assert "polish_choice" not in json.loads((tmp_path / "one/stages/02-walk" / GATE).read_text())
+    assert one.stages[1].polish == {"kd_roll": 2.0}
+
+
 class _ScoreBar(_KdBar):
     """`check_bar` stand-in: bumps survival 0.5, +0.2 with the terrain adaptation on, +0.25
     with twice the first kd_roll; it passes at 0.9 and stops below `stop_below` as the real."""

@@ -152,7 +152,10 @@ class Stage:
             order, stopping at the first that passes. The stage's pick (the next stage's
             start) is that candidate, else the one with the best `gate_score`, the earlier
             in the ranking on a tie. 1: the re-test's first only. Candidates of one stage
-            pass different items (RESULTS §20).
+            pass different items (RESULTS §20). For a stage that polishes, the candidates
+            are its pick with the polish's choice, then with each other combination that
+            passed every item on the polish's trials, in `polish_score` order: two that
+            the polish's trials cannot part may differ on fresh ones (RESULTS §29).
         polish: Multipliers to try on some of the pick's learned gains or TFS genes after
             its re-test, e.g. ``{"kd_roll": (1.0, 1.5, 2.0), "T": (1.0, 0.97)}``: every
             combination is walked through the bar's items on trials of the stage's own
@@ -495,8 +498,15 @@ _HARDEN = replace(
     # 30 at x1), and the 6 % shorter period (T x0.94: in seeds 2 and 4's 16-combination
     # polishes, each of its 8 walks stopped early, 7-9 minutes of each polish) left the grid.
     # With this grid seeds 2 and 4's picks pass the whole bar (RESULTS §27).
-    polish={"waist_pitch_kp": (1.0, 0.3)},
+    # The waist at 0.1 as well: seed 6's fast pick, polished to 0.3, stood 20 ms of latency
+    # in 15 of 30 trials and failed its gate; at 0.1, 30 of 30, the gate and the bar 6 of 6.
+    # Last in the grid, so the walks before it are the grid's without it. It also won seed
+    # 4's polish (more headroom on the polish's trials) and lost bumps on its gate, where
+    # the earlier choice passes: so the gate walks the pick with up to three combinations
+    # that passed every item on the polish's trials, the polish's choice first (RESULTS §29).
+    polish={"waist_pitch_kp": (1.0, 0.3, 0.1)},
     polish_values={"terrain": (0.0, 0.3), "heading": (0.0, 1.0)},
+    gate_top=3,
 )
 
 
@@ -1510,6 +1520,22 @@ def chosen_stage(outcomes: Sequence[StageOutcome]) -> int:
     return max(gated, key=lambda k: (*gate_score(outcomes[k].gate), k))  # type: ignore[arg-type]
 
 
+def _polish_candidates(
+    base: StageOutcome, polish: Mapping[str, Any], top: int
+) -> list[tuple[int, StageOutcome]]:
+    """The gate's candidates of a polished stage: (combination index, the pick with it).
+
+    The polish's choice first, then every other walked combination that passed every item
+    on the polish's trials, best `polish_score` first (the earlier walked on a tie), at most
+    `top` in all. `base` is the stage's outcome before its polish.
+    """
+    rows, chosen = polish["combinations"], int(polish["chosen"])
+    others = [v for v, r in enumerate(rows) if v != chosen and not r.get("pruned") and r["passed"]]
+    others.sort(key=lambda v: (rows[v]["weakest"], rows[v]["items_passed"],
+                               rows[v]["mean_margin"], -v), reverse=True)  # fmt: skip
+    return [(v, _polished(base, {**polish, "chosen": v})) for v in [chosen, *others][:top]]
+
+
 def _gate(
     recipe: Recipe,
     seed: int,
@@ -1517,6 +1543,7 @@ def _gate(
     root: Path,
     walk: _Walk,
     carried: Mapping[str, float] | None = None,
+    polished: Sequence[tuple[int, StageOutcome]] | None = None,
 ) -> dict[str, Any]:
     """Walk the last outcome's candidates through the gate, or read the gate it already had.
 
@@ -1524,7 +1551,9 @@ def _gate(
     each candidate's gate is kept (``gate/cNN.json``) as it finishes, so a resumed gate
     walks only the rest. ``gate.json`` is the chosen candidate's (`Stage.gate_top`), its
     wall time every walked candidate's, with ``candidate`` (its rank) and ``candidates``
-    (each walked one's figures).
+    (each walked one's figures). With `polished` (`_polish_candidates`), those are the
+    candidates instead, all of the re-test's first (``candidate`` 0), and ``gate.json``
+    also names the combination kept (``polish_choice``).
     """
     o = outcomes[-1]
     if (o.path / GATE).is_file():
@@ -1532,9 +1561,11 @@ def _gate(
     st = recipe.stages[o.index]
     sel = o.path / SELECTION
     ranking = read_json_object(sel)["ranking"] if o.source == SELECTION and sel.is_file() else []
-    n = max(1, min(st.gate_top, len(ranking)))
+    n = len(polished) if polished else max(1, min(st.gate_top, len(ranking)))
     gate_seed, layouts = gate_settings(seed)
     which = f"its {n} best re-tested candidates in turn" if n > 1 else "its pick"
+    if polished and n > 1:
+        which = f"its pick with the {n} best polished combinations in turn"
     walk.say(
         f"stage {o.index + 1} ({o.name}): the gate for {which}, {recipe.gate_trials} trials "
         f"per bar item (seed {gate_seed}, bump layouts {', '.join(map(str, layouts))}; not "
@@ -1542,7 +1573,10 @@ def _gate(
     )
     docs: list[dict[str, Any]] = []
     for r in range(n):
-        cand = _as_candidate(o, ranking[r], carried) if r else o
+        if polished:
+            cand = polished[r][1]
+        else:
+            cand = _as_candidate(o, ranking[r], carried) if r else o
         label = f"candidate {r + 1}/{n}: " if n > 1 else ""
         doc = _walk_bar(recipe, seed, [*outcomes[:-1], cand], root,
                         o.path / GATE_DIR / f"c{r:02d}", recipe.gate_trials,
@@ -1555,11 +1589,12 @@ def _gate(
     gate = {
         **docs[best],
         "wall_seconds": sum(float(d["wall_seconds"]) for d in docs),
-        "candidate": best,
+        "candidate": 0 if polished else best,
         "candidates": [
             {
-                "rank": r,
-                "genome_id": ranking[r]["genome_id"] if ranking else None,
+                "rank": 0 if polished else r,
+                "genome_id": ranking[0 if polished else r]["genome_id"] if ranking else None,
+                **({"combination": polished[r][0]} if polished else {}),
                 "items_passed": d["items_passed"],
                 "passed": d["passed"],
                 "mean_margin": gate_score(d)[1],
@@ -1568,6 +1603,8 @@ def _gate(
             for r, d in enumerate(docs)
         ],
     }
+    if polished:
+        gate["polish_choice"] = polished[best][0]
     if n > 1:
         walk.say(f"stage {o.index + 1} ({o.name}): the gate chose candidate {best + 1} of {n}")
     atomic_write_json(o.path / GATE, gate)
@@ -1856,14 +1893,20 @@ def _stages(recipe: Recipe, seed: int, root: Path, walk: _Walk | None) -> list[S
                 polish = read_json_object(outcomes[-1].path / POLISH)
             else:
                 break
-            outcomes[-1] = _polished(outcomes[-1], polish)
+            base = outcomes[-1]
+            outcomes[-1] = _polished(base, polish)
         if st.gate:
             if walk is not None:
-                gate = _gate(recipe, seed, outcomes, root, walk, carried)
+                polished = None
+                if st.polishes and st.gate_top > 1:
+                    polished = _polish_candidates(base, polish, st.gate_top)
+                gate = _gate(recipe, seed, outcomes, root, walk, carried, polished)
             elif (outcomes[-1].path / GATE).is_file():
                 gate = read_json_object(outcomes[-1].path / GATE)
             else:
                 break
+            if st.polishes and "polish_choice" in gate:  # the gate kept another combination
+                outcomes[-1] = _polished(base, {**polish, "chosen": gate["polish_choice"]})
             outcomes[-1] = _gated(outcomes[-1], gate, carried)
             if gate["passed"]:
                 rest = len(recipe.stages) - i - 1

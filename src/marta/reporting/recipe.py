@@ -239,14 +239,19 @@ def write_recipe_report(root: str | Path, *, video: bool = True, quiet: bool = F
             what += f" (scanned {len(scan['candidates'])} starts; started from {chosen})"
         if s["polish"]:
             pol = s["polish"]
-            row = pol["combinations"][pol["chosen"]]
+            # The gate may have kept another combination (Stage.gate_top on a polish).
+            kept = int((gate or {}).get("polish_choice", pol["chosen"]))
+            row = pol["combinations"][kept]
             mult = ", ".join([*(f"{k} ×{v:g}" for k, v in row["multipliers"].items()),
                               *(f"{k} {v:g}" for k, v in row.get("set", {}).items())])  # fmt: skip
             n, mins = len(pol["combinations"]), pol["wall_seconds"] / 60
             pruned = sum(bool(c.get("pruned")) for c in pol["combinations"])
             cut = f", {pruned} stopped once an item fell below the best's weakest" if pruned else ""
             what += f" (polished: {n} combinations on the bar's items{cut}, {mins:.1f} min; "
-            what += f"kept {mult})"
+            what += f"kept {mult}"
+            if kept != pol["chosen"]:
+                what += "; the polish's first choice failed its gate"
+            what += ")"
         total_ev += ev
         # The gate may have chosen another of the re-test's candidates (Stage.gate_top).
         top = sel["ranking"][int((gate or {}).get("candidate", 0))] if sel else None
