@@ -1367,11 +1367,10 @@ def _polish(
     )
     rows: list[dict[str, Any]] = []
     best: float | None = None  # the walked combinations' best weakest margin
-    key = ("weakest", "items_passed", "mean_margin")
 
     def chosen() -> int:  # the best walked combination, the earliest on a tie
         walked = [v for v, r in enumerate(rows) if not r.get("pruned")]
-        return max(walked, key=lambda v: (*(rows[v][k] for k in key), -v))
+        return max(walked, key=lambda v: _polish_rank(rows, v))
 
     def polish_walk(combo: tuple[float, ...]) -> None:
         nonlocal best
@@ -1520,6 +1519,12 @@ def chosen_stage(outcomes: Sequence[StageOutcome]) -> int:
     return max(gated, key=lambda k: (*gate_score(outcomes[k].gate), k))  # type: ignore[arg-type]
 
 
+def _polish_rank(rows: Sequence[Mapping[str, Any]], v: int) -> tuple[float, ...]:
+    """How walked polish combination `v` ranks: `polish_score`, the earlier walked on a tie."""
+    r = rows[v]
+    return (r["weakest"], r["items_passed"], r["mean_margin"], -v)
+
+
 def _polish_candidates(
     base: StageOutcome, polish: Mapping[str, Any], top: int
 ) -> list[tuple[int, StageOutcome]]:
@@ -1531,8 +1536,7 @@ def _polish_candidates(
     """
     rows, chosen = polish["combinations"], int(polish["chosen"])
     others = [v for v, r in enumerate(rows) if v != chosen and not r.get("pruned") and r["passed"]]
-    others.sort(key=lambda v: (rows[v]["weakest"], rows[v]["items_passed"],
-                               rows[v]["mean_margin"], -v), reverse=True)  # fmt: skip
+    others.sort(key=lambda v: _polish_rank(rows, v), reverse=True)
     return [(v, _polished(base, {**polish, "chosen": v})) for v in [chosen, *others][:top]]
 
 
