@@ -27,20 +27,14 @@ import numpy as np
 from marta.config import TrainConfig
 from marta.control.tfs import GENE_NAMES
 from marta.evaluation import EvalSpec, ProcessEvaluator
-from marta.evaluation.base import worker_simulator
-from marta.rollout import run_trial, trial_seed, trial_stratum
+from marta.evaluation.base import genome_trial
 from marta.rundir import read_json_object
 
 
 def one_trial(spec: EvalSpec, genome_id: int, genome: list[float], i: int) -> dict:
     """Trial `i` of one genome, as `evaluation.base.evaluate_genome` runs it."""
     g, exp = spec.experiment.split(np.asarray(genome, dtype=np.float64))
-    condition = spec.experiment.condition(i)
-    sim = worker_simulator(spec, condition)
-    seed = trial_seed(spec.run_seed, genome_id, i)
-    stratum = trial_stratum(spec.run_seed, genome_id, i, spec.trials)
-    push = None if condition is None else condition.push_tuple()
-    return run_trial(exp, g, seed, spec.seconds, sim=sim, stratum=stratum, push=push).to_dict()
+    return genome_trial(spec, genome_id, g, exp, i).to_dict()
 
 
 def main() -> None:

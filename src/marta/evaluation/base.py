@@ -30,7 +30,7 @@ import numpy as np
 from marta.errors import MartaInputError
 from marta.experiments import Experiment, TrialCondition
 from marta.fitness import fitness_of
-from marta.rollout import run_trial, trial_seed, trial_stratum
+from marta.rollout import TrialResult, run_trial, trial_seed, trial_stratum
 from marta.scenes import write_scene
 from marta.sim import SCENE_XML, Simulator
 
@@ -145,6 +145,24 @@ def worker_simulator(spec: EvalSpec, condition: TrialCondition | None = None) ->
     return sim
 
 
+def genome_trial(
+    spec: EvalSpec, genome_id: int, genes: np.ndarray, experiment: Experiment, i: int
+) -> TrialResult:
+    """Trial `i` of one genome, in this process's Simulator for the trial's condition.
+
+    `genes` and `experiment` are the search vector split by `Experiment.split` (the nine TFS
+    genes [rad, s], and the experiment with the learned gains set). Its seed and stratum are
+    functions of (run seed, genome id, trial index) only, so a trial is the same whichever
+    worker runs it and whatever ran before it there.
+    """
+    condition = spec.experiment.condition(i)
+    sim = worker_simulator(spec, condition)
+    seed = trial_seed(spec.run_seed, genome_id, i)
+    stratum = trial_stratum(spec.run_seed, genome_id, i, spec.trials)
+    push = None if condition is None else condition.push_tuple()
+    return run_trial(experiment, genes, seed, spec.seconds, sim=sim, stratum=stratum, push=push)
+
+
 def evaluate_genome(
     spec: EvalSpec,
     genome_id: int,
@@ -159,12 +177,7 @@ def evaluate_genome(
     g, exp = spec.experiment.split(np.asarray(genome, dtype=np.float64))
     trials = []
     for i in range(spec.trials):
-        condition = spec.experiment.condition(i)
-        sim = worker_simulator(spec, condition)
-        seed = trial_seed(spec.run_seed, genome_id, i)
-        stratum = trial_stratum(spec.run_seed, genome_id, i, spec.trials)
-        push = None if condition is None else condition.push_tuple()
-        r = run_trial(exp, g, seed, spec.seconds, sim=sim, stratum=stratum, push=push)
+        r = genome_trial(spec, genome_id, g, exp, i)
         trials.append(r.to_dict())
         if r.status != "ok":
             return EvalResult(genome_id, math.nan, trials, "diverged", r.error, attempt)
