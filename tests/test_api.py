@@ -47,6 +47,17 @@ def test_walk_matches_the_cli(capsys):
     assert json.loads(capsys.readouterr().out) == json.loads(json.dumps(res.to_dict()))
 
 
+def test_walk_indices_are_those_trials_of_the_whole_set():
+    # Its seed and its stratum (which depends on the set's size) are the whole set's.
+    whole = marta.walk(trials=4, seconds=0.5, seed=5, say=None)
+    part = marta.walk(trials=4, seconds=0.5, seed=5, indices=[3, 1], say=None)
+    assert part.trials == [whole.trials[3], whole.trials[1]]
+    assert part.trials != marta.walk(trials=2, seconds=0.5, seed=5, say=None).trials
+    for bad in ([], [4], [-1], [1, 1], [True]):
+        with pytest.raises(marta.MartaInputError, match=r"indices = .* in \[0, 3\]"):
+            marta.walk(trials=4, seconds=0.5, indices=bad, say=None)
+
+
 def test_walk_keeps_every_trials_log_when_asked():
     every = marta.walk(trials=2, seconds=0.5, seed=5, log="all", say=None)
     first = marta.walk(trials=2, seconds=0.5, seed=5, log=True, say=None)

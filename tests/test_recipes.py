@@ -817,6 +817,37 @@ def test_polish_values_set_a_gain_the_stage_does_not_learn(tmp_path, monkeypatch
     assert "kept kd_roll ×1, terrain 0.3" in page
 
 
+class _SetTerrainBar(_KdBar):
+    """`check_bar` stand-in that passes only with kd_roll x1, whatever the terrain gains."""
+
+    def __call__(self, gait, *, out_dir, trials, seed, workers, progress, bump_layouts,
+                 stop_below=None):  # fmt: skip
+        b = gait.experiment.controller.balance
+        self.calls.append((b.kd_roll, b.terrain_pitch, b.terrain_roll))
+        return _one_item_bar("bumps", b.kd_roll == self.calls[0][0], seed, trials, out_dir)
+
+
+@pytest.mark.slow
+def test_a_single_polish_value_sets_the_gain_in_every_combination(tmp_path, monkeypatch):
+    from marta import robustness
+
+    fake = _SetTerrainBar()
+    monkeypatch.setattr(robustness, "check_bar", fake)
+    # Not the experiment's own (0): the pick itself is never walked, terrain 0.3 always is.
+    stage = replace(POLISHED.stages[1], polish={"kd_roll": (1.0, 2.0)},
+                    polish_values={"terrain": (0.3,)})  # fmt: skip
+    root = tmp_path / "r"
+    res = train_recipe(replace(POLISHED, stages=(POLISHED.stages[0], stage)), root, seed=6,
+                       backend="serial", progress=False, report=False, say=_quiet)  # fmt: skip
+    kd = fake.calls[0][0]
+    assert fake.calls == [(kd, 0.3, 0.3), (2 * kd, 0.3, 0.3), (kd, 0.3, 0.3)]  # then the gate
+    polish = json.loads((root / "stages/02-walk" / POLISH).read_text())
+    assert [c["set"] for c in polish["combinations"]] == [{"terrain": 0.3}] * 2
+    assert polish["chosen"] == 0 and res.stages[1].polish == {"kd_roll": 1.0, "terrain": 0.3}
+    best = json.loads((root / "best.json").read_text())
+    assert best["learned"]["terrain_pitch"] == best["learned"]["terrain_roll"] == 0.3
+
+
 class _FreshTrialsBar(_KdBar):
     """`check_bar` stand-in: on the polish's trials both kd_roll x1 (survival 0.9) and x2 (1.0)
     pass; on the gate's, only x1 does (x2: 0.5), as seed 4's two 6/6 polish combinations."""
@@ -1049,10 +1080,6 @@ def test_bad_polish_is_refused_before_anything_runs(tmp_path):
         ({"polish_values": {"ground": (0.0,)}}, "polish_values names 'ground'; allowed: "),
         ({"polish_values": {"kd_roll": (0.0,)}}, "polish_values names 'kd_roll', which it learns"),
         ({"polish_values": {"terrain": (0.0, 2.0)}}, r"allowed: one or more values in \[-1, 1.5\]"),
-        (
-            {"polish_values": {"terrain_roll": (0.3, 0.0)}},
-            r"first value must be .* \(terrain_roll 0\)",
-        ),
     ):
         recipe = replace(POLISHED, stages=(POLISHED.stages[0], replace(walk, **bad)))
         with pytest.raises(MartaInputError, match=msg):

@@ -223,6 +223,35 @@ def test_bar_stops_only_when_an_item_is_certainly_below_stop_below(tmp_path):
         assert "stopped" in cut.summary()
 
 
+@pytest.mark.slow
+def test_bar_cells_walked_in_parts_of_any_size_give_the_same_bar(tmp_path, monkeypatch):
+    def bar(per_task: int) -> dict:
+        monkeypatch.setattr(robustness, "TRIALS_PER_TASK", per_task)
+        out = tmp_path / f"p{per_task}"
+        robustness.check_bar(None, out_dir=out, trials=3, seconds=8.5, workers=2,
+                             progress=False)  # fmt: skip
+        return json.loads((out / "bar.json").read_text())
+
+    assert bar(1) == bar(3)  # parts of 1, and whole cells (3 trials)
+
+
+def test_the_weakest_bound_counts_the_trials_walked_so_far():
+    grid, flat = robustness._bar_cells(0.6, 20.0, [1000])
+    trials = 10
+    lat = next(c for c in grid["latency"])
+    up, down = {"fell": False, "dx_m": 3.0, "dy_m": 0.1}, {"fell": True, "dx_m": 1.0, "dy_m": 0.0}
+    bound = robustness._weakest_bound
+    assert bound(grid, flat, trials, {}) == 1.0
+    # Two of the latency cell's first four trials down: at best 8 of 10 up.
+    walked = {lat.key: [up, down, up, down]}
+    assert bound(grid, flat, trials, walked) == pytest.approx(0.8 / robustness.SURVIVAL_BAR)
+    # One flat-floor trial down of three walked: its margin is at most 9/10 up.
+    assert bound(grid, flat, trials, {flat.key: [up, down, up]}) == pytest.approx(0.9)
+    # All up so far: nothing known of its distance until every trial is walked.
+    assert bound(grid, flat, trials, {flat.key: [up] * 9}) == 1.0
+    assert bound(grid, flat, trials, {flat.key: [up] * 10}) == pytest.approx(30 / 70)
+
+
 @pytest.mark.parametrize(
     "layouts", [(-1,), (robustness.BUMP_LAYOUT_SEED + 1,), (True,), (1.5,), (), (701, 701)]
 )

@@ -229,6 +229,7 @@ def walk(
     video: str | os.PathLike[str] | None = None,
     log: bool | Literal["all"] = False,
     say: Say | None = _stderr,
+    indices: Sequence[int] | None = None,
 ) -> WalkResult:
     """Walk a gait for seeded, perturbed trials.
 
@@ -252,6 +253,9 @@ def walk(
         log: Keep the first trial's time series in `WalkResult.log`; ``"all"``: every
             trial's too, in `WalkResult.logs` (e.g. to study how each fall happens).
         say: Where the per-trial lines go (None: nowhere).
+        indices: Walk only these of the `trials` trials, in this order, each as it is in
+            the whole set (its seed and stratum): to share one set among processes, whose
+            results joined in trial order are the whole set's. Default: all.
 
     Raises:
         MartaInputError: bad arguments, a bad gait file, or no OpenGL for `video`.
@@ -279,20 +283,32 @@ def walk(
         raise MartaInputError(f"latency = {latency_ms} ms is outside [0, 500]")
     if not (isinstance(log, bool) or log == "all"):
         raise MartaInputError(f"log = {log!r}; allowed: False, True, 'all'")
+    if indices is None:
+        indices = range(trials)
+    elif (
+        not indices
+        or any(isinstance(i, bool) or not isinstance(i, int) or not 0 <= i < trials
+               for i in indices)
+        or len(set(indices)) != len(indices)
+    ):  # fmt: skip
+        raise MartaInputError(
+            f"indices = {list(indices)!r} must be distinct trial numbers in [0, {trials - 1}], "
+            "at least one"
+        )
     conditions = _conditions(scene, latency_ms, push)
     video_path, log_path = _video_paths(video)
     sim = Simulator(exp.sim_config(latency_ms / 1000.0), scene or SCENE_XML)
     results = []
     logs: list[dict[str, np.ndarray]] = []
     want_log = bool(log) or video_path is not None
-    for i in range(trials):
+    for n, i in enumerate(indices):
         r = run_trial(
             exp,
             g.genome,
             trial_seed(run_seed, genome_id, i),
             seconds,
             sim=sim,
-            log=(log == "all" or (i == 0 and want_log)),
+            log=(log == "all" or (n == 0 and want_log)),
             push=None if push is None else push.as_tuple(),
             stratum=trial_stratum(run_seed, genome_id, i, trials),
         )

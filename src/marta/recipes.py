@@ -46,7 +46,7 @@ import numpy as np
 from marta.atomic import atomic_write_json
 from marta.config import TrainConfig, check_seed, resolve, resolve_experiment, versions
 from marta.errors import MartaInputError
-from marta.experiments import Experiment, parse_learn
+from marta.experiments import parse_learn
 from marta.gait import GAIT_FORMAT
 from marta.rundir import (
     BEST,
@@ -160,7 +160,7 @@ class Stage:
             its re-test, e.g. ``{"kd_roll": (1.0, 1.5, 2.0), "T": (1.0, 0.97)}``: every
             combination is walked through the bar's items on trials of the stage's own
             (`polish_settings`: neither the gate's nor the bar's), and the one with the
-            best `polish_score` (its weakest item first; the unchanged gains on a tie) is
+            best `polish_score` (its weakest item first; the first combination on a tie) is
             the pick's (``polish.json``). Each name must be in `learn` or a gene
             (`control.tfs.GENE_NAMES`; a multiplied gene is clipped into the genome's
             bounds).
@@ -169,11 +169,13 @@ class Stage:
         polish_values: Values (not multipliers) to try for gains the stage does not
             learn, crossed with `polish`'s combinations, e.g. ``{"terrain": (0.0, 0.3)}``.
             A name is a learnable gain or a `experiments.LEARN_GROUPS` group (every gain in
-            it takes the value); the first value must be the gains' own in the stage's
-            experiment, so that the first combination is the unchanged pick.
+            it takes the value). The first combination (multipliers 1, each name's first
+            value) is walked first and kept on a tie: with each first value the gains' own
+            in the stage's experiment, that is the unchanged pick. A single value sets the
+            gains in every combination (e.g. ``{"terrain": (0.3,)}``).
         polish_trials: Trials per bar item of each polished combination.
         polish_search: "grid" (every combination of `polish` and `polish_values`) or
-            "coordinate" (the unchanged pick, then one dimension at a time: each of its
+            "coordinate" (the first combination, then one dimension at a time: each of its
             other values with the best so far, whose best goes on; `polish_values`'
             dimensions first, then `polish`'s): 1 + sum(n_i - 1) walks instead of
             prod(n_i), so that five two-valued dimensions cost 6 walks, not 32.
@@ -459,7 +461,10 @@ _TUNE = Stage(
     # keep the robust stage's gait as it was.
     scan={"swing_lift": (0.0, 0.035, 0.07), "floor_pitch": (0.0, -0.3)},
     scan_trials=36,
-    gate=True,
+    # Not gated: in 64 gates of walk, robust and tune picks over seeds 1-6 (runs of RESULTS
+    # §18-§29) none passed (5 of 6 items at best), and each cost 1.2-1.5 minutes of a seed's
+    # hour; only the harden stage's polished pick has passed one (RESULTS §30).
+    gate=False,
 )
 
 #: The tune stage again from its pick, on twice the trials. The tune stage's 8 fittest
@@ -504,8 +509,12 @@ _HARDEN = replace(
     # 4's polish (more headroom on the polish's trials) and lost bumps on its gate, where
     # the earlier choice passes: so the gate walks the pick with up to three combinations
     # that passed every item on the polish's trials, the polish's choice first (RESULTS §29).
+    # Terrain at 0.3 only since RESULTS §30: every polish of seeds 2, 4 and 6 chose it, and
+    # the six walks at 0 cost 5.5-7.3 of their 11-15 polish minutes; the other six walk on
+    # the same trials as before, so each seed's choice and gate are the same.
     polish={"waist_pitch_kp": (1.0, 0.3, 0.1)},
-    polish_values={"terrain": (0.0, 0.3), "heading": (0.0, 1.0)},
+    polish_values={"terrain": (0.3,), "heading": (0.0, 1.0)},
+    gate=True,
     gate_top=3,
 )
 
@@ -541,9 +550,8 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 max_restarts=2,
                 restart_min_dx_m=2.3,
                 restart_from="first",
-                # Gated from here on: the walk pick alone passed 4 of 6 bar items for seed
-                # 1, as many as the whole recipe's (RESULTS §18).
-                gate=True,
+                # Not gated, like robust and tune (see `_TUNE`): the walk pick passed 4 of 6
+                # bar items for seed 1 (RESULTS §18), never all.
             ),
             Stage(
                 "robust",
@@ -562,7 +570,6 @@ def _robust(name: str, explore: Stage, description: str) -> Recipe:
                 sigma0=0.02,
                 select_top=8,
                 select_trials=18,
-                gate=True,
             ),
             _TUNE,
             _HARDEN,
@@ -578,10 +585,8 @@ RECIPES: dict[str, Recipe] = {
         "CMA-ES walks, both again while the walk pick is slow -> CMA-ES under disturbances -> "
         "CMA-ES with the balance gains, the swing clearance and the floor feed-forward "
         "learned from a scanned start, on five bump layouts (ROBUST-O) -> the same on twice "
-        "the trials, its pick's waist pitch gain, "
-        "terrain adaptation and heading hold polished on the bar's items off the bar; "
-        "every stage from the second gated, ending at the first pick that passes the gate "
-        "-> the bar",
+        "the trials, the terrain adaptation set, its pick's waist pitch gain and heading hold "
+        "polished on the bar's items off the bar, and the polished pick gated -> the bar",
     ),
     "robust-qd": _robust(
         "robust-qd",
@@ -720,7 +725,7 @@ def stage_config(
     exp, _ = resolve_experiment(stage.experiment)
     exp = replace(exp.with_learned(learned or {}), learn=learn)
     exp = exp.with_learned(_stage_gains(stage))
-    _check_polish_values(stage, exp)
+    _check_polish_values(stage)
     if pick is not None:
         genome = [float(v) for v in pick]  # `resolve` appends the learned gains
         if stage.optimizer == "cma":
@@ -1285,11 +1290,8 @@ def _stage_gains(stage: Stage) -> dict[str, float]:
     return out
 
 
-def _check_polish_values(stage: Stage, exp: Experiment) -> None:
-    """Raise MartaInputError unless `stage.polish_values` can be walked from `exp`."""
-    from marta.experiments import LEARNABLE
-
-    own = replace(exp, learn=tuple(LEARNABLE)).learned_values()
+def _check_polish_values(stage: Stage) -> None:
+    """Raise MartaInputError unless `stage.polish_values` names gains it can set, in bounds."""
     for name, values in stage.polish_values.items():
         members, lo, hi = _gain_group(stage, "polish_values", name)
         if any(m in stage.learn or m in stage.polish for m in members):
@@ -1301,12 +1303,6 @@ def _check_polish_values(stage: Stage, exp: Experiment) -> None:
             raise MartaInputError(
                 f"stage {stage.name}: polish_values {name!r} = {list(values)}; allowed: one or "
                 f"more values in [{lo:g}, {hi:g}]"
-            )
-        if any(own[m] != values[0] for m in members):
-            have = ", ".join(f"{m} {own[m]:g}" for m in members)
-            raise MartaInputError(
-                f"stage {stage.name}: polish_values {name!r} starts at {values[0]:g}; its first "
-                f"value must be the experiment's own ({have})"
             )
 
 
@@ -1329,7 +1325,7 @@ def _polish(
     each walked combination's multipliers, gain values, gene values (``genes``, when a gene
     is polished), set values (``set``), bar items passed, weakest and mean margins
     (`polish_score`) and wall time, and `chosen`, the best by `polish_score` (the earliest
-    walked, the unchanged gains first, on a tie). Each combination's result
+    walked, the first combination first, on a tie). Each combination's result
     is kept as it finishes (``polish/vNN.json``), so a resumed polish walks only the rest.
 
     A combination's walk stops as soon as one of its items is certainly weaker than the
@@ -1347,16 +1343,16 @@ def _polish(
     st = recipe.stages[o.index]
     names, set_names = list(st.polish), list(st.polish_values)
     grid = [*(st.polish[n] for n in names), *(st.polish_values[n] for n in set_names)]
-    # The unchanged gains first, so that a tie keeps them: multipliers 1, each set gain at its
-    # first value (the pick's own, `_check_polish_values`).
-    unchanged = (1.0,) * len(names) + tuple(st.polish_values[n][0] for n in set_names)
+    # The first combination first, so that a tie keeps it: multipliers 1, each set gain at
+    # its first value (the pick unchanged, where that value is the experiment's own).
+    first = (1.0,) * len(names) + tuple(st.polish_values[n][0] for n in set_names)
     coordinate = st.polish_search == "coordinate"
     if coordinate:
         # The set gains' dimensions first, then the multipliers', each in its mapping's order.
         order = [*range(len(names), len(grid)), *range(len(names))]
-        count = 1 + sum(len(set(grid[d]) - {unchanged[d]}) for d in order)
+        count = 1 + sum(len(set(grid[d]) - {first[d]}) for d in order)
     else:
-        combos = [unchanged] + [c for c in itertools.product(*grid) if c != unchanged]
+        combos = [first] + [c for c in itertools.product(*grid) if c != first]
         count = len(combos)
     pseed, layouts = polish_settings(seed, o.index)
     walk.say(
@@ -1404,10 +1400,10 @@ def _polish(
 
     combos_walked: list[tuple[float, ...]] = []
     if coordinate:
-        # From the unchanged pick, each dimension's other values in turn; the best so far
+        # From the first combination, each dimension's other values in turn; the best so far
         # goes on to the next dimension (a result walked is read back on resume, so the
         # same path is taken again).
-        polish_walk(unchanged)
+        polish_walk(first)
         for d in order:
             here = combos_walked[chosen()]
             for x in dict.fromkeys(grid[d]):

@@ -322,8 +322,22 @@ def _task(cell: Cell, gait: Gait, trials: int, seed: int, out_dir: Path) -> dict
     }
 
 
+#: Trials per pool task: a cell's trials are walked in parts of this many, so that a walk
+#: told to stop (`check_bar`'s `stop_below`) can stop inside a one-cell item, and the pool's
+#: last tasks are short. The parts are the whole cell's trials (same seeds, same strata), so
+#: the results are the same for any part size (RESULTS §30).
+TRIALS_PER_TASK = 2
+
+#: The per-trial figures a cell keeps (`marta.walk`'s rows, less the fitness and conditions).
+_CELL_KEYS = ("seed", "fell", "time_s", "dx_m", "dy_m", "status", "perturbation")
+
+
 def _run_cell(task: Mapping[str, Any]) -> dict[str, Any]:
-    """Walk one cell (in a worker process, or here with one worker)."""
+    """Walk some trials of one cell (in a worker process, or here with one worker).
+
+    ``task["indices"]``: which of the cell's ``task["trials"]`` trials (all if absent).
+    Returns their `marta.walk` rows (less the conditions) and the scene's hash.
+    """
     from marta.api import Push, walk
 
     push = None if task["push"] is None else Push(*task["push"])
@@ -336,13 +350,28 @@ def _run_cell(task: Mapping[str, Any]) -> dict[str, Any]:
         latency_ms=task["latency_ms"],
         push=push,
         say=None,
+        indices=task.get("indices"),
     )
-    keys = ("seed", "fell", "time_s", "dx_m", "dy_m", "status", "perturbation")
     return {
-        "trials": [{k: t[k] for k in keys} for t in res.trials],
-        "mean": res.mean,
+        "rows": [{k: t[k] for k in (*_CELL_KEYS, "fitness")} for t in res.trials],
         "scene_sha256": res.conditions.get("scene_sha256"),
     }
+
+
+def _cell_result(parts: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """A cell's result from its parts' (`_run_cell`), in trial order: trials, means, hash."""
+    from marta.rollout import aggregate_trials
+
+    rows = [r for p in parts for r in p["rows"]]
+    return {
+        "trials": [{k: t[k] for k in _CELL_KEYS} for t in rows],
+        "mean": aggregate_trials(rows),
+        "scene_sha256": parts[0]["scene_sha256"],
+    }
+
+
+#: (cell, first trial) of one pool task.
+_Part = tuple[CellKey, int]
 
 
 class _Runner:
@@ -350,13 +379,21 @@ class _Runner:
 
     Results never depend on the worker count: a cell's trials are a function of the cell
     and the suite's seed only, and each batch's results are stored by cell, not by arrival.
-    A cell already run (a bisection force that is also a grid force) is not run again.
+    A cell already run (a bisection force that is also a grid force) is not run again. Each
+    cell is walked in parts of `TRIALS_PER_TASK` trials.
     """
 
-    def __init__(self, workers: int, make_task: Callable[[Cell], dict[str, Any]], bar: Any):
+    def __init__(
+        self,
+        workers: int,
+        make_task: Callable[[Cell], dict[str, Any]],
+        bar: Any,
+        per_task: int | None = None,
+    ):
         self.workers = workers
         self.make_task = make_task
         self.bar = bar
+        self.per_task = per_task or TRIALS_PER_TASK
         self.pool: ProcessPoolExecutor | None = None
         self.done: dict[CellKey, dict[str, Any]] = {}
 
@@ -370,45 +407,73 @@ class _Runner:
     def batch(
         self,
         cells: Sequence[Cell],
-        stop: Callable[[Mapping[CellKey, dict[str, Any]]], bool] | None = None,
+        stop: Callable[[Mapping[CellKey, list[dict[str, Any]]]], bool] | None = None,
     ) -> bool:
-        """Run every cell not run yet (longest first, so that the pool stays busy).
+        """Run every cell not run yet.
 
-        `stop`, if given, is asked after each cell with the results so far; once it says
-        yes the cells not started are dropped (those running finish) and the cells without
-        a result keep ``result`` None. Returns whether it stopped.
+        The cells' first parts first (the longest cell's first), then their second parts,
+        and so on: every item has walked some trials early, for `stop`. `stop`, if given, is
+        asked after each part with the trials walked so far, by cell (a finished cell's are
+        all its trials, in order); once it says yes the parts not started are dropped
+        (those running finish) and the cells not finished keep ``result`` None. Returns
+        whether it stopped.
         """
         todo: dict[CellKey, Cell] = {}
         for c in cells:
             if c.key not in self.done:
                 todo.setdefault(c.key, c)
-        order = sorted(todo.values(), key=lambda c: -c.seconds)
+        tasks = {k: self.make_task(c) for k, c in todo.items()}
+        longest = sorted(todo, key=lambda k: -todo[k].seconds)
+        width = max((t["trials"] for t in tasks.values()), default=0)
+        order: list[_Part] = [
+            (k, i)
+            for i in range(0, width, self.per_task)
+            for k in longest
+            if i < tasks[k]["trials"]
+        ]
+        parts: dict[CellKey, dict[int, dict[str, Any]]] = {k: {} for k in todo}
+
+        def part(p: _Part) -> dict[str, Any]:
+            k, i = p
+            n = tasks[k]["trials"]
+            return {**tasks[k], "indices": list(range(i, min(i + self.per_task, n)))}
+
+        def finish(p: _Part, result: dict[str, Any]) -> bool:
+            """Keep a part's result; ask `stop`."""
+            k, i = p
+            parts[k][i] = result
+            got = parts[k]
+            if sum(len(r["rows"]) for r in got.values()) == tasks[k]["trials"]:
+                self.done[k] = _cell_result([got[j] for j in sorted(got)])
+                self.bar.update(1)
+            if stop is None:
+                return False
+            walked = {**{key: [r for j in sorted(ps) for r in ps[j]["rows"]]
+                         for key, ps in parts.items() if ps},
+                      **{key: d["trials"] for key, d in self.done.items()}}  # fmt: skip
+            return stop(walked)
+
         stopped = False
         if self.workers <= 1 or len(order) <= 1:
-            for c in order:
-                self.done[c.key] = _run_cell(self.make_task(c))
-                self.bar.update(1)
-                if stop is not None and stop(self.done):
+            for p in order:
+                if finish(p, _run_cell(part(p))):
                     stopped = True
                     break
         elif order:
             if self.pool is None:
                 # spawn, not fork: MuJoCo and OpenGL state must not be copied into workers.
                 self.pool = ProcessPoolExecutor(self.workers, mp_context=get_context("spawn"))
-            futures: dict[Future[dict[str, Any]], CellKey] = {
-                self.pool.submit(_run_cell, self.make_task(c)): c.key for c in order
+            futures: dict[Future[dict[str, Any]], _Part] = {
+                self.pool.submit(_run_cell, part(p)): p for p in order
             }
             pending = set(futures)
             while pending:
                 finished, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in finished:
-                    if not f.cancelled():
-                        self.done[futures[f]] = f.result()
-                        self.bar.update(1)
-                if not stopped and stop is not None and stop(self.done):
-                    stopped = True
-                    for f in pending:
-                        f.cancel()  # the running ones cannot be, and are waited for
+                    if not f.cancelled() and finish(futures[f], f.result()) and not stopped:
+                        stopped = True
+                        for g in pending:
+                            g.cancel()  # the running ones cannot be, and are waited for
         for c in cells:
             c.result = self.done.get(c.key)
         return stopped
@@ -831,18 +896,7 @@ def check_bar(
         )
     workers = _check_seed_and_workers(g, seed, workers)
     out = check_out_dir(out_dir)
-    grid: dict[str, list[Cell]] = {}
-    for a in ACCEPTANCE:
-        f = FACTORS[a.factor]
-        # One cell per layout, all of one variant: the item pools their trials.
-        for layout in layouts if a.factor == "bumps" else layouts[:1]:
-            ctx = Context(float(g.genome[0]), seconds, quick=False, bump_layout=layout)
-            for v in a.variants or f.variants:
-                t = f.build(v, a.magnitude, a.phase, ctx)
-                grid.setdefault(a.factor, []).append(
-                    Cell(a.factor, v, a.phase, a.magnitude, t, t.seconds or seconds)
-                )
-    flat = Cell("long", "flat floor", 0.0, BAR_FLAT_SECONDS, Trial(), BAR_FLAT_SECONDS)
+    grid, flat = _bar_cells(float(g.genome[0]), seconds, layouts)
     out.mkdir(parents=True, exist_ok=True)
     for cs in grid.values():
         for c in cs:
@@ -854,8 +908,8 @@ def check_bar(
     if stop_below is not None:
         threshold = float(stop_below)
 
-        def stop(done: Mapping[CellKey, dict[str, Any]]) -> bool:
-            return _weakest_bound(grid, flat, trials, done) < threshold
+        def stop(walked: Mapping[CellKey, list[dict[str, Any]]]) -> bool:
+            return _weakest_bound(grid, flat, trials, walked) < threshold
 
     bar = progress_bar(len(cells), desc="bar", unit="cell", quiet=not progress)
     with bar, _Runner(min(workers, len(cells)), lambda c: _task(c, g, trials, seed, out), bar) as r:
@@ -903,6 +957,30 @@ def check_bar(
     return res
 
 
+def _bar_cells(
+    period: float, seconds: float, layouts: Sequence[int]
+) -> tuple[dict[str, list[Cell]], Cell]:
+    """`check_bar`'s cells, by factor, and its flat-floor cell.
+
+    Args:
+        period: The gait's period `T` [s] (a push's phase is a fraction of it).
+        seconds: Trial length of the disturbed items [s].
+        layouts: Bump layout seeds: one bumps cell each, the item pooling their trials.
+    """
+    grid: dict[str, list[Cell]] = {}
+    for a in ACCEPTANCE:
+        f = FACTORS[a.factor]
+        for layout in layouts if a.factor == "bumps" else layouts[:1]:
+            ctx = Context(period, seconds, quick=False, bump_layout=layout)
+            for v in a.variants or f.variants:
+                t = f.build(v, a.magnitude, a.phase, ctx)
+                grid.setdefault(a.factor, []).append(
+                    Cell(a.factor, v, a.phase, a.magnitude, t, t.seconds or seconds)
+                )
+    flat = Cell("long", "flat floor", 0.0, BAR_FLAT_SECONDS, Trial(), BAR_FLAT_SECONDS)
+    return grid, flat
+
+
 def item_margin(item: Mapping[str, Any]) -> float:
     """How near a bar item is to its threshold: 1 at it, above 1 beyond it.
 
@@ -929,32 +1007,37 @@ def _weakest_bound(
     grid: Mapping[str, list[Cell]],
     flat: Cell,
     trials: int,
-    done: Mapping[CellKey, dict[str, Any]],
+    walked: Mapping[CellKey, list[dict[str, Any]]],
 ) -> float:
-    """An upper bound of the bar's weakest `item_margin` (at most 1) from the cells `done`.
+    """An upper bound of the bar's weakest `item_margin` (at most 1) from the trials `walked`.
 
-    A survival item's worst variant pools its cells' trials, so each variant can at best
-    keep up every trial not walked yet; the flat floor bounds nothing until it is walked.
-    Exact once every cell is done.
+    `walked`: each cell's trials walked so far (`_Runner.batch`'s parts). A survival item's
+    worst variant pools its cells' trials, so each variant can at best keep up every trial
+    not walked yet; the flat floor, all of whose trials must stay up, is bounded by its
+    trials not down yet, and by its distance and drift once walked. Exact once every cell
+    is walked.
     """
     bound = 1.0
     for a in ACCEPTANCE:
         cells = grid.get(a.factor, [])
         for v in a.variants or FACTORS[a.factor].variants:
             mine = [c for c in cells if c.variant == v]
-            up = sum(
-                sum(not t["fell"] for t in done[c.key]["trials"]) if c.key in done else trials
-                for c in mine
-            )
+            up = 0
+            for c in mine:
+                rows = walked.get(c.key, [])
+                up += sum(not t["fell"] for t in rows) + trials - len(rows)
             if mine:
                 bound = min(bound, up / (trials * len(mine)) / SURVIVAL_BAR)
-    if flat.key in done:
-        rows = done[flat.key]["trials"]
+    rows = walked.get(flat.key, [])
+    if len(rows) == trials:
         up = sum(not t["fell"] for t in rows)
         dx = sum(t["dx_m"] for t in rows) / len(rows)
         ady = sum(abs(t["dy_m"]) for t in rows) / len(rows)
         flat_item = {"trials_up": up, "trials": len(rows), "mean_dx_m": dx, "mean_abs_dy_m": ady}
         bound = min(bound, item_margin(flat_item))
+    elif any(t["fell"] for t in rows):
+        # A fall caps the margin at the fraction up (`item_margin`), whatever the distance.
+        bound = min(bound, (trials - sum(t["fell"] for t in rows)) / trials)
     return bound
 
 
