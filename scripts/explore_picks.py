@@ -10,8 +10,14 @@ whose ``OUT/sS/`` already holds a recipe is read, not run again, and ``--read DI
 reads finished recipe directories instead (any recipe whose first stage is an explore
 stage). Writes ``OUT/picks.json``.
 
+``--bounds JSON`` narrows the explore stage's search box (the optimizer option ``bounds``,
+`marta.config.TrainConfig.search_bounds`), e.g. ``'{"T": [0.4, 0.7]}'``: its random first
+population is drawn inside it; ``--stages 2`` runs the walk stage after it as well (its
+slow-basin restarts go back to fresh explore attempts, as in the recipe).
+
     python scripts/explore_picks.py --seeds 1 2 3 4 --out runs/explore --workers 2
     python scripts/explore_picks.py --read runs/recipe/robust_s4 --out runs/explore
+    python scripts/explore_picks.py --seeds 1 2 --bounds '{"T": [0.4, 0.7]}' --out runs/eb
 """
 
 from __future__ import annotations
@@ -57,9 +63,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--read", type=Path, nargs="*", default=[], help="recipe directories")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--bounds", type=json.loads, default=None, help="JSON: gene -> [lo, hi]")
+    ap.add_argument("--stages", type=int, choices=(1, 2), default=1)
     args = ap.parse_args(argv)
     robust = get_recipe("robust")
-    explore_only = replace(robust, stages=robust.stages[:1], bar=False)
+    first = robust.stages[0]
+    if args.bounds is not None:
+        first = replace(first, options={**first.options, "bounds": args.bounds})
+    stages = (first, *robust.stages[1 : args.stages])
+    explore_only = replace(robust, stages=stages, bar=False)
     roots = {}
     for seed in args.seeds:
         root = args.out / f"s{seed}"

@@ -154,6 +154,38 @@ def test_ga_options_reach_the_optimizer():
         resolve("EXP-05", optimizer_options={"crossover": "uniform"}).make_optimizer()
 
 
+def test_a_bounds_option_narrows_the_search_box_and_the_first_population():
+    import numpy as np
+
+    from marta.control.tfs import GENE_NAMES, LOWER, UPPER
+
+    box = {"T": [0.4, 0.7], "O_knP": [-1.0, -0.3]}
+    cfg = resolve("ROBUST-B", optimizer="ga", population=40, optimizer_options={"bounds": box})
+    lo, hi = cfg.search_bounds()
+    t, kn = GENE_NAMES.index("T"), GENE_NAMES.index("O_knP")
+    assert (lo[t], hi[t], lo[kn], hi[kn]) == (0.4, 0.7, -1.0, -0.3)
+    assert np.array_equal(np.delete(lo, [t, kn]), np.delete(LOWER, [t, kn]))
+    assert np.array_equal(np.delete(hi, [t, kn]), np.delete(UPPER, [t, kn]))
+    first = cfg.make_optimizer().ask()
+    assert first.shape == (40, 9) and first[:, t].min() >= 0.4 and first[:, t].max() <= 0.7
+    assert first[:, kn].max() <= -0.3
+    # Recorded in config.json, in the hash, read back; no bounds: the box is Table 6's.
+    again = TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict())))
+    assert again == cfg and cfg.result_hash() != resolve("ROBUST-B", optimizer="ga",
+                                                         population=40).result_hash()  # fmt: skip
+    assert np.array_equal(resolve("ROBUST-B").search_bounds()[1], UPPER)
+    for bad, msg in (
+        ({"P": [0, 1]}, "bounds names 'P'; allowed: T, D_plus"),
+        ({"T": [0.7, 0.4]}, r"bounds 'T' = \[0.7, 0.4\]; allowed: \[low, high\] with 0.1 <= low"),
+        ({"T": [0.05, 0.4]}, "0.1 <= low < high <= 2"),
+        ({"T": [0.4]}, "allowed: .low, high."),
+        ({"T": "0.4"}, "allowed: .low, high."),
+        ([0.4, 0.7], "bounds must be a JSON object"),
+    ):
+        with pytest.raises(MartaInputError, match=msg):
+            resolve("ROBUST-B", optimizer_options={"bounds": bad})
+
+
 def test_versions_name_the_cpu_kernels_that_can_change_a_cma_run():
     """OpenBLAS's kernel is recorded, and OPENBLAS_CORETYPE (read at load) changes it."""
     import json

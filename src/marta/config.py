@@ -25,6 +25,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from marta import __version__
 from marta.errors import MartaInputError
 from marta.experiments import (
@@ -139,7 +141,10 @@ class TrainConfig:
         trials: Trials per genome.
         seconds: Trial length [s].
         seed: Run seed (optimizer and trial seeds derive from it).
-        optimizer_options: Extra optimizer options (e.g. ``x0``, ``sigma0``).
+        optimizer_options: Extra optimizer options (e.g. ``x0``, ``sigma0``), and
+            ``bounds``: a narrower search box for some columns of the search vector, e.g.
+            ``{"T": [0.4, 0.7]}`` (a gene or a learned gain's name, each inside its own
+            bounds): a GA's random first population is drawn inside it (`search_bounds`).
         gains_file: The file the waist gains were read from, if any (a record only: the
             gains themselves are in `experiment`).
     """
@@ -170,6 +175,43 @@ class TrainConfig:
         if not isinstance(self.optimizer_options, Mapping):
             raise MartaInputError("optimizer_options must be a JSON object")
         object.__setattr__(self, "optimizer_options", dict(self.optimizer_options))
+        self.search_bounds()  # a bad ``bounds`` option is refused here, before any run
+
+    def search_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The optimizer's box: the experiment's, narrowed by the ``bounds`` option.
+
+        Raises:
+            MartaInputError: a ``bounds`` entry that names no column, is not [low, high]
+                with low < high, or reaches outside the column's own bounds.
+        """
+        from marta.control.tfs import GENE_NAMES
+
+        lower, upper = self.experiment.search_bounds()
+        bounds = self.optimizer_options.get("bounds")
+        if bounds is None:
+            return lower, upper
+        if not isinstance(bounds, Mapping):
+            raise MartaInputError("optimizer_options bounds must be a JSON object")
+        cols = [*GENE_NAMES, *self.experiment.learn]
+        for name, pair in bounds.items():
+            if name not in cols:
+                raise MartaInputError(
+                    f"optimizer_options bounds names {name!r}; allowed: {', '.join(cols)}"
+                )
+            j = cols.index(name)
+            ok = (
+                isinstance(pair, Sequence)
+                and not isinstance(pair, str)
+                and len(pair) == 2
+                and all(isinstance(v, int | float) and not isinstance(v, bool) for v in pair)
+            )
+            if not ok or not lower[j] <= pair[0] < pair[1] <= upper[j]:
+                raise MartaInputError(
+                    f"optimizer_options bounds {name!r} = {pair!r}; allowed: [low, high] with "
+                    f"{lower[j]:g} <= low < high <= {upper[j]:g}"
+                )
+            lower[j], upper[j] = float(pair[0]), float(pair[1])
+        return lower, upper
 
     # ------------------------------------------------------------ JSON
     def result_dict(self) -> dict[str, Any]:
@@ -253,7 +295,8 @@ class TrainConfig:
         """A fresh optimizer for this run (`marta.optim.Optimizer`)."""
         from marta.optim import make_optimizer
 
-        lower, upper = self.experiment.search_bounds()
+        lower, upper = self.search_bounds()
+        options = {k: v for k, v in self.optimizer_options.items() if k != "bounds"}
         return make_optimizer(
             self.optimizer,
             lower,
@@ -261,7 +304,7 @@ class TrainConfig:
             seed=self.seed,
             population=self.population,
             generations=self.generations,
-            **self.optimizer_options,
+            **options,
         )
 
     def planned_evaluations(self) -> int:
