@@ -443,9 +443,9 @@ class _Runner:
             k, i = p
             parts[k][i] = result
             got = parts[k]
+            self.bar.update(len(result["rows"]))  # trials: a cell's last part comes late
             if sum(len(r["rows"]) for r in got.values()) == tasks[k]["trials"]:
                 self.done[k] = _cell_result([got[j] for j in sorted(got)])
-                self.bar.update(1)
             if stop is None:
                 return False
             walked = {**{key: [r for j in sorted(ps) for r in ps[j]["rows"]]
@@ -721,7 +721,7 @@ def run_suite(
     # force where that survives (a force already run is not run again).
     n_bisect = len(FACTORS["push"].variants) * n_phases * (steps + 1) if "push" in grid else 0
     total = sum(len(cs) for cs in grid.values()) + n_bisect
-    bar = progress_bar(total, desc="robustness", unit="cell", quiet=not progress)
+    bar = progress_bar(total * trials, desc="robustness", unit="trial", quiet=not progress)
 
     def make_task(c: Cell) -> dict[str, Any]:
         return _task(c, g, trials, seed, out)
@@ -911,7 +911,7 @@ def check_bar(
         def stop(walked: Mapping[CellKey, list[dict[str, Any]]]) -> bool:
             return _weakest_bound(grid, flat, trials, walked) < threshold
 
-    bar = progress_bar(len(cells), desc="bar", unit="cell", quiet=not progress)
+    bar = progress_bar(len(cells) * trials, desc="bar", unit="trial", quiet=not progress)
     with bar, _Runner(min(workers, len(cells)), lambda c: _task(c, g, trials, seed, out), bar) as r:
         stopped = r.batch(cells, stop)
     settings = {
