@@ -32,6 +32,7 @@ from marta.recipes import (
     stage_config,
     stage_outcomes,
     stage_seed,
+    start_record,
     train_recipe,
 )
 
@@ -1067,6 +1068,18 @@ def test_polish_settings_are_off_training_the_gate_and_the_bar():
         assert set(layouts) <= set(POLISH_LAYOUTS) and not set(layouts) & set(GATE_LAYOUTS)
         assert not set(layouts) & set(range(500, 700))  # training's, the probes'
         assert pseed != gate_settings(seed)[0]
+
+
+def test_a_first_stage_with_narrowed_bounds_says_so_in_its_start_record():
+    plain = start_record(TINY, 3)
+    assert plain["bounds"]["T"] == [0.1, 2.0] and "(Table 6)" in plain["note"]
+    box = {"T": [0.4, 0.7], "O_knP": [-1.0, -0.3]}
+    first = replace(TINY.stages[0], options={"bounds": box})
+    narrowed = start_record(replace(TINY, stages=(first, TINY.stages[1])), 3)
+    assert narrowed["bounds"] == plain["bounds"] | box
+    assert "narrowed for T, O_knP by the stage's bounds option" in narrowed["note"]
+    cfg = stage_config(first, stage_seed(3, 0), None)
+    assert cfg.optimizer_options["bounds"] == box and cfg.search_bounds()[1][0] == 0.7
 
 
 def test_bad_polish_is_refused_before_anything_runs(tmp_path):

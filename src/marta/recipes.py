@@ -754,15 +754,19 @@ def start_record(recipe: Recipe, seed: int) -> dict[str, Any]:
     from marta.control.tfs import GENE_NAMES, LOWER, UPPER
 
     first = recipe.stages[0]
+    bounds = {n: [float(lo), float(hi)] for n, lo, hi in zip(GENE_NAMES, LOWER, UPPER, strict=True)}
+    narrowed = {n: [float(v) for v in b] for n, b in (first.options.get("bounds") or {}).items()}
+    where = "every gene's bounds (Table 6)"
+    if narrowed:  # the stage's optimizer option (`TrainConfig.search_bounds`)
+        bounds |= {n: b for n, b in narrowed.items() if n in bounds}
+        where = f"Table 6's bounds, narrowed for {', '.join(narrowed)} by the stage's bounds option"
     return {
         "kind": "uniform random",
         "optimizer": first.optimizer,
         "seed": stage_seed(seed, 0),
-        "bounds": {
-            n: [float(lo), float(hi)] for n, lo, hi in zip(GENE_NAMES, LOWER, UPPER, strict=True)
-        },
-        "note": "drawn by the optimizer from its seed, uniformly within every gene's "
-        "bounds (Table 6); no genome is given (no --init-genome)",
+        "bounds": bounds,
+        "note": f"drawn by the optimizer from its seed, uniformly within {where}; no genome "
+        "is given (no --init-genome)",
     }
 
 
