@@ -383,17 +383,10 @@ class _Runner:
     cell is walked in parts of `TRIALS_PER_TASK` trials.
     """
 
-    def __init__(
-        self,
-        workers: int,
-        make_task: Callable[[Cell], dict[str, Any]],
-        bar: Any,
-        per_task: int | None = None,
-    ):
+    def __init__(self, workers: int, make_task: Callable[[Cell], dict[str, Any]], bar: Any):
         self.workers = workers
         self.make_task = make_task
         self.bar = bar
-        self.per_task = per_task or TRIALS_PER_TASK
         self.pool: ProcessPoolExecutor | None = None
         self.done: dict[CellKey, dict[str, Any]] = {}
 
@@ -425,18 +418,16 @@ class _Runner:
         tasks = {k: self.make_task(c) for k, c in todo.items()}
         longest = sorted(todo, key=lambda k: -todo[k].seconds)
         width = max((t["trials"] for t in tasks.values()), default=0)
+        per_task = TRIALS_PER_TASK
         order: list[_Part] = [
-            (k, i)
-            for i in range(0, width, self.per_task)
-            for k in longest
-            if i < tasks[k]["trials"]
+            (k, i) for i in range(0, width, per_task) for k in longest if i < tasks[k]["trials"]
         ]
         parts: dict[CellKey, dict[int, dict[str, Any]]] = {k: {} for k in todo}
 
         def part(p: _Part) -> dict[str, Any]:
             k, i = p
             n = tasks[k]["trials"]
-            return {**tasks[k], "indices": list(range(i, min(i + self.per_task, n)))}
+            return {**tasks[k], "indices": list(range(i, min(i + per_task, n)))}
 
         def finish(p: _Part, result: dict[str, Any]) -> bool:
             """Keep a part's result; ask `stop`."""
