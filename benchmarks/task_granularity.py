@@ -1,40 +1,34 @@
-"""One genome per pool task (the process backend) against one trial per task, on a real batch.
+"""One genome per pool task against a genome's trials in parts, on a real batch.
 
     .venv/bin/python benchmarks/task_granularity.py STAGE_DIR GENERATION [--workers 2]
+        [--per-task N]
 
 Takes generation GENERATION's genomes of a finished run (``STAGE_DIR``: its
 ``config.json`` and ``evaluations.csv``; a recipe stage's directory works) and scores
-them twice on the same pool size: with `ProcessEvaluator` (each task one genome, all its
-trials in turn) and with every (genome, trial) its own task. Both start warm. It prints
-the two walls, their ratio and whether the trials came out identical (they must: a trial
+them twice on the same pool size with `ProcessEvaluator`: each task one whole genome (all
+its trials in turn), and each task a part of at most ``--per-task`` trials (default
+`marta.evaluation.process.TRIALS_PER_TASK`, what training uses). Both start warm. It prints
+the two walls, their ratio and whether the results came out identical (they must: a trial
 is a function of the run seed, genome id and trial index only). A batch of few genomes
-with long trials is where the per-genome tasks leave a worker idle at the batch's end;
-whether that is worth splitting is what this measures (RESULTS §29: 4 % on a harden
-generation, none on a walk generation). Wall-clock based: run it on an idle machine.
+with long trials is where whole-genome tasks leave a worker idle at the batch's end
+(RESULTS §29: one trial per task was 4 % faster on a harden generation, none on a walk
+generation). Wall-clock based: run it on an idle machine.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import multiprocessing as mp
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from marta.config import TrainConfig
 from marta.control.tfs import GENE_NAMES
-from marta.evaluation import EvalSpec, ProcessEvaluator
-from marta.evaluation.base import genome_trial
+from marta.evaluation import ProcessEvaluator
+from marta.evaluation.process import TRIALS_PER_TASK
 from marta.rundir import read_json_object
-
-
-def one_trial(spec: EvalSpec, genome_id: int, genome: list[float], i: int) -> dict:
-    """Trial `i` of one genome, as `evaluation.base.evaluate_genome` runs it."""
-    g, exp = spec.experiment.split(np.asarray(genome, dtype=np.float64))
-    return genome_trial(spec, genome_id, g, exp, i).to_dict()
 
 
 def main() -> None:
@@ -43,6 +37,7 @@ def main() -> None:
     ap.add_argument("stage", type=Path, help="a finished run or recipe stage directory")
     ap.add_argument("generation", type=int)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--per-task", type=int, default=TRIALS_PER_TASK)
     a = ap.parse_args()
     spec = TrainConfig.from_dict(read_json_object(a.stage / "config.json")).spec()
     with open(a.stage / "evaluations.csv", newline="") as f:
@@ -55,28 +50,20 @@ def main() -> None:
     ids = [int(r["genome_id"]) for r in rows]
     genomes = np.array([[float(r[k]) for k in columns] for r in rows])
     print(f"{len(ids)} genomes x {spec.trials} trials of {spec.seconds:g} s, {a.workers} workers")
-    with ProcessEvaluator(spec, a.workers) as ev:
-        ev.evaluate(ids[:1], genomes[:1])  # start the workers
-        t0 = time.perf_counter()
-        results = ev.evaluate(ids, genomes)
-        per_genome = time.perf_counter() - t0
-    tasks = [
-        (gid, list(map(float, g)), i)
-        for gid, g in zip(ids, genomes, strict=True)
-        for i in range(spec.trials)
+    walls, results = {}, {}
+    for label, per_task in (("whole genomes", spec.trials), ("in parts", a.per_task)):
+        with ProcessEvaluator(spec, a.workers, trials_per_task=per_task) as ev:
+            ev.evaluate(ids[:1], genomes[:1])  # start the workers
+            t0 = time.perf_counter()
+            results[label] = ev.evaluate(ids, genomes)
+            walls[label] = time.perf_counter() - t0
+            print(f"{label:>13}: {len(ev.parts)} task(s) per genome, {walls[label]:.1f} s")
+    sim = sum(r.sim_seconds for r in results["whole genomes"])
+    same = [(r.fitness, r.trials) for r in results["whole genomes"]] == [
+        (r.fitness, r.trials) for r in results["in parts"]
     ]
-    with ProcessPoolExecutor(a.workers, mp_context=mp.get_context("spawn")) as pool:
-        list(pool.map(one_trial, [spec] * a.workers, ids[:1] * a.workers,
-                      [list(genomes[0])] * a.workers, [0] * a.workers))  # fmt: skip
-        t0 = time.perf_counter()
-        trials = [f.result() for f in [pool.submit(one_trial, spec, *t) for t in tasks]]
-        per_trial = time.perf_counter() - t0
-    n = spec.trials
-    same = all(trials[k * n : (k + 1) * n] == r.trials for k, r in enumerate(results))
-    sim = sum(r.sim_seconds for r in results)
-    print(f"one genome per task: {per_genome:.1f} s ({sim / per_genome:.1f} x real time)")
-    print(f"one trial per task:  {per_trial:.1f} s ({sim / per_trial:.1f} x real time)")
-    print(f"per-genome wall / per-trial wall = {per_genome / per_trial:.3f}; identical: {same}")
+    print(f"simulated {sim:.0f} s; whole / parts wall = "
+          f"{walls['whole genomes'] / walls['in parts']:.3f}; identical: {same}")  # fmt: skip
 
 
 if __name__ == "__main__":

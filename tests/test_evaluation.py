@@ -15,6 +15,7 @@ from marta.evaluation import (
     fill_failures,
     make_evaluator,
 )
+from marta.evaluation.process import task_parts
 from marta.experiments import get_experiment
 
 
@@ -65,6 +66,82 @@ def test_crash_once_is_retried_to_the_same_result(spec, genomes):
         res = ev.evaluate(ids, genomes)
     assert _fits(res) == _fits(ref)
     assert res[2].attempts == 2
+
+
+def test_task_parts_cover_the_trials_in_near_equal_parts():
+    assert task_parts(18) == [(0, 9), (9, 18)]
+    assert task_parts(36) == [(0, 9), (9, 18), (18, 27), (27, 36)]
+    assert task_parts(4) == [(0, 4)] and task_parts(9) == [(0, 9)]
+    for n in range(1, 40):
+        parts = task_parts(n, 4)
+        assert parts[0][0] == 0 and parts[-1][1] == n
+        assert all(a[1] == b[0] for a, b in zip(parts, parts[1:], strict=False))
+        sizes = [hi - lo for lo, hi in parts]
+        assert max(sizes) <= 4 and max(sizes) - min(sizes) <= 1
+
+
+@pytest.mark.parametrize("arm", ["EXP-05", "ROBUST-O"])  # ROBUST-O: a condition per trial
+def test_genomes_walked_in_parts_equal_whole_genomes(genomes, arm):
+    spec5 = EvalSpec.make(get_experiment(arm), "FF5", trials=5, seconds=0.6, run_seed=7)
+    ids = list(range(30, 35))
+    ref = SerialEvaluator(spec5).evaluate(ids, genomes)
+    seen = []
+    with ProcessEvaluator(spec5, workers=2, progress=seen.append, trials_per_task=2) as ev:
+        assert ev.parts == [(0, 2), (2, 3), (3, 5)]
+        res = ev.evaluate(ids, genomes)
+    assert [(r.genome_id, r.fitness, r.status, r.attempts, r.trials) for r in res] == [
+        (r.genome_id, r.fitness, r.status, r.attempts, r.trials) for r in ref
+    ]
+    assert seen == [1] * len(ids)
+
+
+@pytest.mark.slow
+def test_a_crash_in_a_part_is_retried_to_the_same_result(genomes):
+    spec5 = EvalSpec.make(get_experiment("EXP-05"), "FF4", trials=4, seconds=0.6, run_seed=7)
+    ids = list(range(10, 15))
+    ref = SerialEvaluator(spec5).evaluate(ids, genomes)
+    plan = FaultPlan(crash_once=frozenset({12}))
+    with ProcessEvaluator(spec5, workers=2, faults=plan, trials_per_task=2) as ev:
+        res = ev.evaluate(ids, genomes)
+    assert _fits(res) == _fits(ref)
+    assert res[2].attempts == 2 and res[2].trials == ref[2].trials
+
+
+def test_a_diverged_part_gives_the_genome_evaluate_with_retry_gives(genomes, monkeypatch):
+    """Trial 2 of genome 12 diverges: the genome is evaluated again whole, as serially."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from marta.evaluation import base, process
+
+    real = base.genome_trial
+
+    def diverging(spec, genome_id, genes, experiment, i):
+        r = real(spec, genome_id, genes, experiment, i)
+        if genome_id == 12 and i == 2:
+            r.status, r.error = "diverged", "MuJoCo warning (test)"
+        return r
+
+    monkeypatch.setattr(base, "genome_trial", diverging)
+    monkeypatch.setattr(process, "genome_trial", diverging)
+    # A thread, so the patched trial is what the "worker" runs (one: threads would share
+    # the process's simulators).
+    monkeypatch.setattr(
+        process.ProcessEvaluator, "_new_pool", lambda self, n: ThreadPoolExecutor(n)
+    )
+    spec5 = EvalSpec.make(get_experiment("EXP-05"), "FF4", trials=5, seconds=0.4, run_seed=7)
+    ids = list(range(10, 15))
+    ref = SerialEvaluator(spec5).evaluate(ids, genomes)
+    with ProcessEvaluator(spec5, workers=1, trials_per_task=2) as ev:
+        res = ev.evaluate(ids, genomes)
+    assert ref[2].status == "diverged" and ref[2].attempts == 2 and len(ref[2].trials) == 3
+    assert [(r.genome_id, r.fitness, r.status, r.error, r.attempts, r.trials) for r in res] == [
+        (r.genome_id, r.fitness, r.status, r.error, r.attempts, r.trials) for r in ref
+    ]
+
+
+def test_bad_trials_per_task(spec):
+    with pytest.raises(MartaInputError, match="trials_per_task"):
+        ProcessEvaluator(spec, workers=1, trials_per_task=0)
 
 
 def test_fill_failures_uses_batch_worst():

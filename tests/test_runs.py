@@ -123,6 +123,19 @@ def test_workers_1_and_2_identical(reference, tmp_path):
     assert (out / "best.json").read_text() == (reference / "best.json").read_text()
 
 
+@pytest.mark.slow
+def test_a_pool_walking_genomes_in_parts_writes_the_serial_files(tmp_path):
+    """10 trials per genome: the process pool walks each genome in 2 parts."""
+    args = ["--experiment", "EXP-05", "--population", "4", "--generations", "1",
+            "--trials", "10", "--seconds", "0.5", "--seed", "3", "--quiet"]  # fmt: skip
+    a, b = tmp_path / "serial", tmp_path / "pool"
+    assert main(["train", *args, "--backend", "serial", "--out", str(a)]) == 0
+    assert main(["train", *args, "--workers", "2", "--out", str(b)]) == 0
+    for name in ("evaluations.csv", "best.json"):
+        assert (a / name).read_text() == (b / name).read_text()
+    assert _history(a) == _history(b)
+
+
 def test_existing_out_refused_unless_force(reference, capsys):
     assert _train(reference) == 2
     assert "exists" in capsys.readouterr().err

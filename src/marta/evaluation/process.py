@@ -29,6 +29,7 @@ from marta.evaluation.base import (
     evaluate_genome,
     evaluate_with_retry,
     fill_failures,
+    genome_trial,
     register_backend,
 )
 
@@ -69,6 +70,38 @@ def _work_again(
     return evaluate_genome(spec, genome_id, genome, 2, faults)
 
 
+def _work_part(
+    spec: EvalSpec, genome_id: int, genome: list[float], lo: int, hi: int,
+    faults: FaultPlan | None,
+) -> list[dict]:  # fmt: skip
+    """Trials lo..hi-1 of a genome's first attempt, up to the first that is not "ok"."""
+    _orphan_check()
+    if faults is not None:
+        faults.apply(genome_id, 1)
+    g, exp = spec.experiment.split(np.asarray(genome, dtype=np.float64))
+    out = []
+    for i in range(lo, hi):
+        r = genome_trial(spec, genome_id, g, exp, i)
+        out.append(r.to_dict())
+        if r.status != "ok":
+            break
+    return out
+
+
+#: Trials of one genome per pool task, at most. A generation of 13 genomes on 2 workers
+#: leaves one worker idle while the last genome runs; in parts of 9 trials (the tune
+#: stage's 18 in 2, harden's 36 in 4) the batch's end is a part, not a genome. The trials
+#: are the same either way: each is a function of (run seed, genome id, trial index).
+TRIALS_PER_TASK = 9
+
+
+def task_parts(trials: int, per_task: int = TRIALS_PER_TASK) -> list[tuple[int, int]]:
+    """A genome's trials as contiguous (lo, hi) parts of near-equal size."""
+    n = -(-trials // per_task)
+    cuts = [round(k * trials / n) for k in range(n + 1)]
+    return list(zip(cuts[:-1], cuts[1:], strict=True))
+
+
 class ProcessEvaluator(Evaluator):
     """A pool of worker processes (default: one per CPU), each with its own Simulator.
 
@@ -81,6 +114,8 @@ class ProcessEvaluator(Evaluator):
         workers: Worker processes; default ``os.cpu_count()``.
         progress: Called with 1 after each genome.
         faults: Test hook (`FaultPlan`).
+        trials_per_task: A genome with more trials than this is walked in parts
+            (`task_parts`), each its own pool task; the results are the same.
     """
 
     backend = "process"
@@ -91,12 +126,16 @@ class ProcessEvaluator(Evaluator):
         workers: int | None = None,
         progress: Progress | None = None,
         faults: FaultPlan | None = None,
+        trials_per_task: int = TRIALS_PER_TASK,
     ):
         super().__init__(spec, progress, faults)
         n = (os.cpu_count() or 1) if workers is None else int(workers)
         if n < 1:
             raise MartaInputError(f"workers = {n} must be >= 1")
+        if int(trials_per_task) < 1:
+            raise MartaInputError(f"trials_per_task = {trials_per_task} must be >= 1")
         self.workers = n
+        self.parts = task_parts(spec.trials, int(trials_per_task))
         self._pool: ProcessPoolExecutor | None = None
 
     def _new_pool(self, n: int) -> ProcessPoolExecutor:
@@ -122,6 +161,8 @@ class ProcessEvaluator(Evaluator):
 
     def evaluate(self, genome_ids: Sequence[int], genomes: np.ndarray) -> list[EvalResult]:
         """Score a batch across the pool."""
+        if len(self.parts) > 1:
+            return self._evaluate_in_parts(genome_ids, genomes)
         ids = [int(i) for i in genome_ids]
         gl = [list(map(float, g)) for g in genomes]
         results: dict[int, EvalResult] = {}
@@ -144,6 +185,62 @@ class ProcessEvaluator(Evaluator):
             self._discard_pool()
             for k in lost:
                 results[k] = self._retry_alone(ids[k], gl[k])
+        return fill_failures([results[k] for k in range(len(ids))])
+
+    def _evaluate_in_parts(
+        self, genome_ids: Sequence[int], genomes: np.ndarray
+    ) -> list[EvalResult]:
+        """`evaluate` with each genome's trials in `parts`, each part a pool task.
+
+        Each genome's result is what `evaluate_with_retry` returns: its trials in order up to
+        the first that diverged, whose genome is then evaluated again whole (attempt 2).
+        """
+        spec = self.spec
+        ids = [int(i) for i in genome_ids]
+        gl = [list(map(float, g)) for g in genomes]
+        results: dict[int, EvalResult] = {}
+        lost: list[int] = []
+        again: list[int] = []
+        pool = self._get_pool()
+        futs = [
+            [pool.submit(_work_part, spec, gid, g, lo, hi, self.faults) for lo, hi in self.parts]
+            for gid, g in zip(ids, gl, strict=True)
+        ]
+        for k, parts in enumerate(futs):
+            trials: list[dict] = []
+            try:
+                for fut in parts:
+                    trials += fut.result()
+            except BrokenProcessPool:
+                lost.append(k)
+            except Exception as e:  # a Python error inside the worker: the genome's fault
+                results[k] = EvalResult(ids[k], math.nan, [], "crashed", repr(e), 1)
+            else:
+                if all(t["status"] == "ok" for t in trials):
+                    fit = float(np.mean([t["fitness"][spec.fitness] for t in trials]))
+                    results[k] = EvalResult(ids[k], fit, trials, "ok", None, 1)
+                else:
+                    again.append(k)
+            if self._progress and k not in again:
+                self._progress(1)
+        if lost:
+            self._discard_pool()
+            for k in lost:
+                results[k] = self._retry_alone(ids[k], gl[k])
+        if again:  # a trial diverged: the whole genome once more, as evaluate_with_retry does
+            pool = self._get_pool()
+            retry = {k: pool.submit(_work_again, spec, ids[k], gl[k], self.faults) for k in again}
+            for k, again_fut in retry.items():
+                try:
+                    results[k] = again_fut.result()
+                except BrokenProcessPool:
+                    self._discard_pool()
+                    results[k] = self._retry_alone(ids[k], gl[k])
+                    pool = self._get_pool()
+                except Exception as e:
+                    results[k] = EvalResult(ids[k], math.nan, [], "crashed", repr(e), 2)
+                if self._progress:
+                    self._progress(1)
         return fill_failures([results[k] for k in range(len(ids))])
 
     def _retry_alone(self, gid: int, g: list[float]) -> EvalResult:
