@@ -421,14 +421,6 @@ _GA_EXPLORE = replace(
     # in 20 s on its re-test, against 1.42). Seeds 1-3's accepted picks bent them by
     # -0.58 to -0.90 rad, as every shipped gait does (-0.45 to -0.88) (RESULTS §24).
     restart_genes={"O_knP": (-1.0, -0.3)},
-    # The GA searches a narrowed box: its random first population is drawn in it and its
-    # mutation stays in it. In Table 6's box, seeds 1-6 took 1, 1, 2, 3, 6 and 5 attempts (a
-    # straight-kneed, shuffling or slow-basin pick each time); with T in [0.4, 0.7] s and
-    # O_knP in [-1, -0.3] rad, every seed's first attempt passed (RESULTS §30), but seed 4's
-    # pick sat at the knee bound (-0.33) and walked a slow basin, and seed 1's at the period
-    # bound (0.70 s). At [0.4, 0.65] s and [-1, -0.5] rad, seed 4's first attempt walks 3.05 m
-    # in 20 s on bent knees (-0.84) and its walk pick is accepted (RESULTS §31).
-    options={"bounds": {"T": [0.4, 0.65], "O_knP": [-1.0, -0.5]}},
 )
 
 
@@ -589,8 +581,7 @@ RECIPES: dict[str, Recipe] = {
     "robust": _robust(
         "robust",
         _GA_EXPLORE,
-        "random population in a box narrowed to bent knees and 0.4-0.65 s steps -> the "
-        "thesis's GA, restarted until its pick walks on bent knees -> "
+        "random population -> the thesis's GA, restarted until its pick walks on bent knees -> "
         "CMA-ES walks, both again while the walk pick is slow -> CMA-ES under disturbances -> "
         "CMA-ES with the balance gains, the swing clearance and the floor feed-forward "
         "learned from a scanned start, on five bump layouts (ROBUST-O) -> the same on twice "
