@@ -121,8 +121,7 @@ def test_a_diverged_part_gives_the_genome_evaluate_with_retry_gives(genomes, mon
             r.status, r.error = "diverged", "MuJoCo warning (test)"
         return r
 
-    monkeypatch.setattr(base, "genome_trial", diverging)
-    monkeypatch.setattr(process, "genome_trial", diverging)
+    monkeypatch.setattr(base, "genome_trial", diverging)  # what `genome_trials` calls
     # A thread, so the patched trial is what the "worker" runs (one: threads would share
     # the process's simulators).
     monkeypatch.setattr(

@@ -163,6 +163,32 @@ def genome_trial(
     return run_trial(experiment, genes, seed, spec.seconds, sim=sim, stratum=stratum, push=push)
 
 
+def genome_trials(
+    spec: EvalSpec, genome_id: int, genome: Sequence[float], lo: int = 0, hi: int | None = None
+) -> list[dict]:
+    """Trials lo..hi-1 (default: all) of one genome, up to the first that is not "ok"."""
+    # The search vector may carry learned gains after the nine genes (Experiment.learn).
+    g, exp = spec.experiment.split(np.asarray(genome, dtype=np.float64))
+    trials = []
+    for i in range(lo, spec.trials if hi is None else hi):
+        r = genome_trial(spec, genome_id, g, exp, i)
+        trials.append(r.to_dict())
+        if r.status != "ok":
+            break
+    return trials
+
+
+def genome_result(spec: EvalSpec, genome_id: int, trials: list[dict], attempt: int) -> EvalResult:
+    """A genome's score from its trials in order (`genome_trials`).
+
+    The trials' mean fitness, or "diverged" with the last trial's error if it was not "ok".
+    """
+    if trials and trials[-1]["status"] != "ok":
+        return EvalResult(genome_id, math.nan, trials, "diverged", trials[-1]["error"], attempt)
+    fit = float(np.mean([t["fitness"][spec.fitness] for t in trials]))
+    return EvalResult(genome_id, fit, trials, "ok", None, attempt)
+
+
 def evaluate_genome(
     spec: EvalSpec,
     genome_id: int,
@@ -173,16 +199,7 @@ def evaluate_genome(
     """Run all trials of one genome (in whichever process calls it)."""
     if faults is not None:
         faults.apply(genome_id, attempt)
-    # The search vector may carry learned gains after the nine genes (Experiment.learn).
-    g, exp = spec.experiment.split(np.asarray(genome, dtype=np.float64))
-    trials = []
-    for i in range(spec.trials):
-        r = genome_trial(spec, genome_id, g, exp, i)
-        trials.append(r.to_dict())
-        if r.status != "ok":
-            return EvalResult(genome_id, math.nan, trials, "diverged", r.error, attempt)
-    fit = float(np.mean([t["fitness"][spec.fitness] for t in trials]))
-    return EvalResult(genome_id, fit, trials, "ok", None, attempt)
+    return genome_result(spec, genome_id, genome_trials(spec, genome_id, genome), attempt)
 
 
 def evaluate_with_retry(

@@ -29,7 +29,8 @@ from marta.evaluation.base import (
     evaluate_genome,
     evaluate_with_retry,
     fill_failures,
-    genome_trial,
+    genome_result,
+    genome_trials,
     register_backend,
 )
 
@@ -78,14 +79,7 @@ def _work_part(
     _orphan_check()
     if faults is not None:
         faults.apply(genome_id, 1)
-    g, exp = spec.experiment.split(np.asarray(genome, dtype=np.float64))
-    out = []
-    for i in range(lo, hi):
-        r = genome_trial(spec, genome_id, g, exp, i)
-        out.append(r.to_dict())
-        if r.status != "ok":
-            break
-    return out
+    return genome_trials(spec, genome_id, genome, lo, hi)
 
 
 #: Trials of one genome per pool task, at most. A generation of 13 genomes on 2 workers
@@ -217,8 +211,7 @@ class ProcessEvaluator(Evaluator):
                 results[k] = EvalResult(ids[k], math.nan, [], "crashed", repr(e), 1)
             else:
                 if all(t["status"] == "ok" for t in trials):
-                    fit = float(np.mean([t["fitness"][spec.fitness] for t in trials]))
-                    results[k] = EvalResult(ids[k], fit, trials, "ok", None, 1)
+                    results[k] = genome_result(spec, ids[k], trials, 1)
                 else:
                     again.append(k)
             if self._progress and k not in again:
