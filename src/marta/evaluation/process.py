@@ -223,17 +223,20 @@ class ProcessEvaluator(Evaluator):
         if again:  # a trial diverged: the whole genome once more, as evaluate_with_retry does
             pool = self._get_pool()
             retry = {k: pool.submit(_work_again, spec, ids[k], gl[k], self.faults) for k in again}
+            broken: list[int] = []
             for k, again_fut in retry.items():
                 try:
                     results[k] = again_fut.result()
                 except BrokenProcessPool:
-                    self._discard_pool()
-                    results[k] = self._retry_alone(ids[k], gl[k])
-                    pool = self._get_pool()
+                    broken.append(k)
                 except Exception as e:
                     results[k] = EvalResult(ids[k], math.nan, [], "crashed", repr(e), 2)
                 if self._progress:
                     self._progress(1)
+            if broken:  # as for the first pass's lost genomes
+                self._discard_pool()
+                for k in broken:
+                    results[k] = self._retry_alone(ids[k], gl[k])
         return fill_failures([results[k] for k in range(len(ids))])
 
     def _retry_alone(self, gid: int, g: list[float]) -> EvalResult:
