@@ -33,6 +33,7 @@ from marta.sim.sensors import (
     read_only,
 )
 from marta.sim.terrain import Terrain
+from marta.sim.windows import TerrainWindows, move_state
 from marta.types import RobotState, StateReads
 
 MODEL_DIR = Path(__file__).resolve().parent.parent / "models" / "marta"
@@ -40,6 +41,7 @@ SCENE_XML = MODEL_DIR / "scene.xml"
 ROBOT_XML = MODEL_DIR / "marta.xml"
 
 _TARGET_SHAPE = (robot.DOF,)
+_NO_TILE = (math.inf, -math.inf, math.inf, -math.inf)
 _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 _AUTORESET_OFF = int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 #: Control steps of IMU noise drawn at once when the trial's generator is private (int seed).
@@ -143,8 +145,20 @@ class Simulator:
     """
 
     def __init__(
-        self, config: SimConfig | None = None, model_path: str | os.PathLike[str] = SCENE_XML
+        self,
+        config: SimConfig | None = None,
+        model_path: str | os.PathLike[str] = SCENE_XML,
+        windows: bool = True,
     ):
+        """Load the scene and put the robot at `home`.
+
+        Args:
+            config: Simulator settings (default `SimConfig()`).
+            model_path: MJCF scene file (default the shipped flat floor).
+            windows: Step a scene of many static geoms (a bump layout) in terrain windows
+                (`marta.sim.windows`): the same results, bit for bit, at less cost per
+                step. False steps the whole scene (to compare, or to time it).
+        """
         self.config = config or SimConfig()
         self.model = load_model(model_path, self.config.sim_dt)
         #: Whether this is the shipped flat floor, not a scene of its own (`fitness.ff8`).
@@ -152,6 +166,19 @@ class Simulator:
         self.data = mujoco.MjData(self.model)
         m = self.model
         self._substeps = self.config.substeps
+        # A bump layout is stepped in windows holding only the bumps within the robot's
+        # reach (`marta.sim.windows`): the same trial, bit for bit, at less cost per step.
+        self._windows = None if self.flat_floor or not windows else TerrainWindows.of(
+            model_path, m, self.config.sim_dt
+        )  # fmt: skip
+        self._whole = (m, self.data)
+        #: The tile whose window is stepped, as (x low, x high, y low, y high) [m]; empty
+        #: while the whole scene is (after `reset`), so the first step picks one.
+        self._tile_box = _NO_TILE
+        self._root = 0 if self._windows is None else self._windows.root_body
+        # Sensor values: MjData's own array, or with windows a copy that stays put while
+        # the stepped MjData changes (the RobotState's views point into it).
+        self._sens = self.data.sensordata if self._windows is None else np.zeros(m.nsensordata)
 
         actuators = [m.actuator(i).name for i in range(m.nu)]
         if tuple(actuators) != robot.JOINTS:
@@ -178,7 +205,7 @@ class Simulator:
             adr = [m.sensor_adr[m.sensor(n).id] for n in names]
             if adr != list(range(adr[0], adr[0] + width * len(names), width)):
                 raise RuntimeError(f"sensors {names[0]}.. are not one contiguous block")
-            block = self.data.sensordata[adr[0] : adr[0] + width * len(names)]
+            block = self._sens[adr[0] : adr[0] + width * len(names)]
             return block.reshape(len(names), width) if width > 1 else block
 
         self._quat = sensor_block([f"{s}_quat" for s in robot.IMUS], 4)
@@ -295,6 +322,11 @@ class Simulator:
         Returns:
             The state at t = 0.
         """
+        if self._windows is not None:
+            # Reset and seat the robot in the whole scene; the first step moves it into the
+            # window of its tile.
+            self._bind(*self._whole)
+            self._tile_box = _NO_TILE
         m, d = self.model, self.data
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self._rng = rng
@@ -366,6 +398,11 @@ class Simulator:
         # when the interpreter comes back cold from mj_step).
         if not math.isfinite(np.add.reduce(targets)):
             raise MartaInputError("targets contain NaN or Inf")
+        if self._windows is not None:
+            x, y = self._xpos[self._root, 0], self._xpos[self._root, 1]
+            b = self._tile_box
+            if not (b[0] <= x < b[1] and b[2] <= y < b[3]):
+                self._enter_window(float(x), float(y))
         d = self.data
         self._ctrl_in[:] = targets
         self.step_physics()
@@ -457,7 +494,46 @@ class Simulator:
         if not math.isfinite(self.data.qacc.sum()):
             self.diverged = f"non-finite accelerations at t = {self.data.time:.3f} s"
 
+    def _bind(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        """Step `m` and `d` from now on: the per-step views point into them."""
+        self.model, self.data = m, d
+        self._ctrl_in = d.ctrl
+        self._opt = m.opt
+        self._qacc = d.qacc
+        self._xmat = d.xmat
+        self._xpos = d.xpos
+        self._warn_numbers = d.warning.number
+
+    def _enter_window(self, x: float, y: float) -> None:
+        """Move the simulation into the window of the tile holding (x, y) [m].
+
+        The state moves as MuJoCo's integration state; the trial's perturbations are set
+        in the window's model; the warning counters are counted from here on.
+        """
+        assert self._windows is not None
+        tile = self._windows.tile(x, y)
+        try:
+            w = self._windows.window(tile)
+        except (ValueError, OSError):
+            # No window file could be written or compiled (the scene's folder went away):
+            # the whole scene, for the rest of the trial, gives the same results.
+            move_state((self.model, self.data), self._whole)
+            self._bind(*self._whole)
+            self._tile_box = (-math.inf, math.inf, -math.inf, math.inf)
+        else:
+            move_state((self.model, self.data), (w.model, w.data))
+            gain = self.perturbation.servo_gain_scale
+            w.model.geom_friction[:, 0] = w.friction * self.perturbation.friction_scale
+            w.model.actuator_gainprm[:, 0] = self._nominal_kp * gain
+            w.model.actuator_biasprm[:, 1] = -self._nominal_kp * gain
+            self._bind(w.model, w.data)
+            self._tile_box = self._windows.bounds(tile)
+        self._warn0 = [self.data.warning[c].number for c in _FATAL_WARNINGS]
+        self._warn_all0 = self._warn_numbers.tolist()
+
     def _read_sensors(self) -> None:
+        if self._windows is not None:
+            self._sens[:] = self.data.sensordata
         self._t[()] = self.data.time
         if self._read_q:
             self._read_joints()
