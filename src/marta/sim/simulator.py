@@ -336,13 +336,8 @@ class Simulator:
         self._noise_next = self._noise_avail = 0
         pc = self.config.perturbation
         self.perturbation, noise = randomization.draw(pc, rng, robot.DOF, stratum)
-        friction = self.perturbation.friction_scale
-        gain = self.perturbation.servo_gain_scale
         self._imu_sigma = math.radians(pc.imu_noise_deg)
-
-        m.geom_friction[:, 0] = self._nominal_friction * friction
-        m.actuator_gainprm[:, 0] = self._nominal_kp * gain
-        m.actuator_biasprm[:, 1] = -self._nominal_kp * gain
+        self._perturb(m, self._nominal_friction)
 
         mujoco.mj_resetDataKeyframe(m, d, self._home_key)
         if pc.joint_noise_rad > 0.0:
@@ -494,6 +489,18 @@ class Simulator:
         if not math.isfinite(self.data.qacc.sum()):
             self.diverged = f"non-finite accelerations at t = {self.data.time:.3f} s"
 
+    def _perturb(self, m: mujoco.MjModel, friction: np.ndarray) -> None:
+        """Set this trial's friction and servo-gain scales in `m`.
+
+        Args:
+            m: The whole scene or a window.
+            friction: Its geoms' unperturbed sliding friction [-].
+        """
+        gain = self.perturbation.servo_gain_scale
+        m.geom_friction[:, 0] = friction * self.perturbation.friction_scale
+        m.actuator_gainprm[:, 0] = self._nominal_kp * gain
+        m.actuator_biasprm[:, 1] = -self._nominal_kp * gain
+
     def _bind(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         """Step `m` and `d` from now on: the per-step views point into them."""
         self.model, self.data = m, d
@@ -522,10 +529,7 @@ class Simulator:
             self._tile_box = (-math.inf, math.inf, -math.inf, math.inf)
         else:
             move_state((self.model, self.data), (w.model, w.data))
-            gain = self.perturbation.servo_gain_scale
-            w.model.geom_friction[:, 0] = w.friction * self.perturbation.friction_scale
-            w.model.actuator_gainprm[:, 0] = self._nominal_kp * gain
-            w.model.actuator_biasprm[:, 1] = -self._nominal_kp * gain
+            self._perturb(w.model, w.friction)
             self._bind(w.model, w.data)
             self._tile_box = self._windows.bounds(tile)
         self._warn0 = [self.data.warning[c].number for c in _FATAL_WARNINGS]
