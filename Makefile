@@ -28,7 +28,7 @@ demo: $(STAMP)
 
 # The full suite (what .ci/run calls): the type checker, then every test.
 test: $(STAMP) typecheck
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=15
 
 # The inner loop: unit tests only (no multi-second end-to-end runs), under a minute.
 test-fast: $(STAMP)

@@ -420,7 +420,12 @@ _GA_EXPLORE = replace(
     # gates' flat floors; restarted on this test, its walk pick walked 6.84 m there (3.13 m
     # in 20 s on its re-test, against 1.42). Seeds 1-3's accepted picks bent them by
     # -0.58 to -0.90 rad, as every shipped gait does (-0.45 to -0.88) (RESULTS §24).
-    restart_genes={"O_knP": (-1.0, -0.3)},
+    # And a period of at most 0.7 s: the five accepted explore picks with a longer one (seeds
+    # 1, 3, 5, 6, 7: T 0.73-0.84 s) each led to a slow walk pick (1.00-1.96 m in 20 s, under
+    # the walk stage's 2.3 m), which cost a whole walk stage to see; the fast basins' picks
+    # had 0.59-0.65 s (RESULTS §33). Seeds 2 and 4's attempts meet or fail the tests as before.
+    # (Its low end is 0: `restart_min_period_s` already refuses a short one.)
+    restart_genes={"O_knP": (-1.0, -0.3), "T": (0.0, 0.7)},
 )
 
 

@@ -10,6 +10,7 @@ sensor model from `marta.sim.sensors`.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Callable, Iterator
@@ -169,7 +170,7 @@ class Simulator:
         # A bump layout is stepped in windows holding only the bumps within the robot's
         # reach (`marta.sim.windows`): the same trial, bit for bit, at less cost per step.
         self._windows = None if self.flat_floor or not windows else TerrainWindows.of(
-            model_path, m, self.config.sim_dt
+            model_path, m, functools.partial(load_model, sim_dt=self.config.sim_dt)
         )  # fmt: skip
         self._whole = (m, self.data)
         #: The tile whose window is stepped, as (x low, x high, y low, y high) [m]; empty

@@ -24,6 +24,7 @@ import os
 import tempfile
 import xml.etree.ElementTree as ET
 from collections import OrderedDict
+from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
@@ -100,7 +101,8 @@ class TerrainWindows:
             candidates to leave out).
         model: The whole scene, compiled.
         root_body: The robot's root body id (its free joint's body).
-        sim_dt: Physics step [s], set in every window as in the whole scene.
+        load: Compiles a scene file as the whole scene was (`sim.simulator.load_model`,
+            which sets the physics step); passed in, as the simulator imports this module.
     """
 
     def __init__(
@@ -109,7 +111,7 @@ class TerrainWindows:
         root: ET.Element,
         model: mujoco.MjModel,
         root_body: int,
-        sim_dt: float,
+        load: Callable[[str], mujoco.MjModel],
     ) -> None:
         self._dir = str(Path(path).resolve().parent)
         self._xml = root
@@ -119,7 +121,7 @@ class TerrainWindows:
         # The worldbody's children in document order: a window leaves some geoms out and
         # keeps the others' order, so their ids keep the scene's relative order.
         self._children = list(world)
-        self._sim_dt = sim_dt
+        self._load = load
         plane = int(mujoco.mjtGeom.mjGEOM_PLANE)
         elems, centers, radii = [], [], []
         for el in self._world.findall("geom"):
@@ -140,15 +142,22 @@ class TerrainWindows:
 
     @classmethod
     def of(
-        cls, path: str | os.PathLike[str], model: mujoco.MjModel, sim_dt: float
+        cls,
+        path: str | os.PathLike[str],
+        model: mujoco.MjModel,
+        load: Callable[[str], mujoco.MjModel],
     ) -> TerrainWindows | None:
         """Windows for the scene at `path`, or None where they would not pay or not apply.
+
+        `model` is the scene compiled by `load`, which compiles every window the same way.
 
         None for fewer than `MIN_GEOMS` bounded static geoms, a robot without one free
         root body, a slide joint, a scene file this module cannot read back, or one in a
         folder where it cannot write a window's file.
         """
         free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+        # Counted on the model first, so that a small scene's file is never parsed; the
+        # candidates (named geoms of the worldbody itself) are counted again below.
         statics = int(np.count_nonzero(
             (model.geom_bodyid == 0) & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)
         ))  # fmt: skip
@@ -161,7 +170,7 @@ class TerrainWindows:
         if root.find("worldbody") is None:
             return None
         try:
-            windows = cls(path, root, model, int(model.jnt_bodyid[free[0]]), sim_dt)
+            windows = cls(path, root, model, int(model.jnt_bodyid[free[0]]), load)
             if len(windows._elems) < MIN_GEOMS:
                 return None
             # A scene whose folder cannot take the window's file is simulated whole.
@@ -207,10 +216,9 @@ class TerrainWindows:
         try:
             with os.fdopen(fd, "w") as f:
                 f.write(text)
-            m = mujoco.MjModel.from_xml_path(tmp)
+            m = self._load(tmp)
         finally:
             os.unlink(tmp)
-        m.opt.timestep = self._sim_dt
         w = Window(m, mujoco.MjData(m), m.geom_friction[:, 0].copy())
         self._cache[tile] = w
         if len(self._cache) > CACHE_SIZE:
