@@ -124,6 +124,24 @@ def test_window_files_are_removed(tmp_path, layout):
     assert [p.name for p in layout.parent.iterdir()] == [layout.name]
 
 
+def test_a_killed_processs_window_files_are_removed_by_the_next_simulator(tmp_path):
+    import os
+    import time
+
+    scene = write_scene(bumps(5.0, 504), tmp_path / "b504.xml")
+    stale, fresh = tmp_path / ".window-killed.xml", tmp_path / ".window-compiling.xml"
+    for p in (stale, fresh):
+        p.write_text("<mujoco/>")
+    old = time.time() - windows.STALE_WINDOW_S - 60.0
+    os.utime(stale, (old, old))
+    Simulator(model_path=scene)
+    # The leftover goes; a file as young as one a live process compiles stays, as does
+    # anything else in the user's folder.
+    assert sorted(p.name for p in tmp_path.iterdir()) == [fresh.name, scene.name]
+    assert windows.remove_stale_windows(tmp_path, now=time.time() + 2 * windows.STALE_WINDOW_S) == 1
+    assert [p.name for p in tmp_path.iterdir()] == [scene.name]
+
+
 def test_cache_is_bounded(layout, monkeypatch):
     monkeypatch.setattr(windows, "CACHE_SIZE", 3)
     w = Simulator(model_path=layout)._windows

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+import time
 import xml.etree.ElementTree as ET
 from collections import OrderedDict
 from collections.abc import Callable
@@ -36,6 +37,11 @@ from marta._mujoco import mujoco
 #: (each move copies the state, ~10 µs) and compile more windows (~10-20 ms each, once per
 #: simulator).
 TILE_M = 1.0
+#: Prefix of a window's file while it compiles (beside the scene's, then removed).
+WINDOW_PREFIX = ".window-"
+#: Age after which a window file is a killed process's leftover [s]: one exists for the
+#: ~15 ms of its compile, so no live process's file is ever this old.
+STALE_WINDOW_S = 600.0
 #: How far the root body may move in one control period [m]: 0.25 m in 4 ms is 62 m/s,
 #: which only a diverged simulation reaches.
 SLACK_M = 0.25
@@ -114,6 +120,7 @@ class TerrainWindows:
         load: Callable[[str], mujoco.MjModel],
     ) -> None:
         self._dir = str(Path(path).resolve().parent)
+        remove_stale_windows(self._dir)
         self._xml = root
         world = root.find("worldbody")
         assert world is not None
@@ -212,7 +219,7 @@ class TerrainWindows:
             self._world[:] = self._children
         # Compiled from a file beside the scene's, so that its relative paths (the robot's
         # include) resolve as the scene's do.
-        fd, tmp = tempfile.mkstemp(suffix=".xml", prefix=".window-", dir=self._dir)
+        fd, tmp = tempfile.mkstemp(suffix=".xml", prefix=WINDOW_PREFIX, dir=self._dir)
         try:
             with os.fdopen(fd, "w") as f:
                 f.write(text)
@@ -224,6 +231,26 @@ class TerrainWindows:
         if len(self._cache) > CACHE_SIZE:
             self._cache.popitem(last=False)
         return w
+
+
+def remove_stale_windows(folder: str | os.PathLike[str], now: float | None = None) -> int:
+    """Remove the window files a killed process left in `folder`; return how many.
+
+    A window's file lives only while it compiles, and is removed in a ``finally``; a
+    process killed in those milliseconds (SIGKILL, a lost machine) leaves it beside the
+    user's scene. Files older than `STALE_WINDOW_S` are such leftovers. `now`: the clock
+    to judge by [s since the epoch] (default: the current time).
+    """
+    now = time.time() if now is None else now
+    removed = 0
+    for p in Path(folder).glob(f"{WINDOW_PREFIX}*.xml"):
+        try:
+            if now - p.stat().st_mtime > STALE_WINDOW_S:
+                p.unlink()
+                removed += 1
+        except FileNotFoundError:  # another process removed it first
+            continue
+    return removed
 
 
 def move_state(
