@@ -75,6 +75,12 @@ def main(old: Path, new: Path, most: int | None = None) -> int:
             break
         outcome = None
         for attempt in range(st.max_restarts + 1):
+            if attempt and i and st.restart_from == "first":
+                # Its restart starts from a fresh first stage's pick, whose attempts this
+                # script does not follow: resume trains them and this stage's rest.
+                print(f"stage {i + 1} ({st.name}) restarts from a fresh stage 1; its "
+                      f"attempts from {attempt + 1} on are not reused")  # fmt: skip
+                break
             src, dst = stage_dir(old, i, st, attempt), stage_dir(new, i, st, attempt)
             if not _stage_done(st, src):
                 break
