@@ -248,7 +248,7 @@ def remove_stale_windows(folder: str | os.PathLike[str], now: float | None = Non
             if now - p.stat().st_mtime > STALE_WINDOW_S:
                 p.unlink()
                 removed += 1
-        except FileNotFoundError:  # another process removed it first
+        except OSError:  # another process removed it first, or the folder is read-only
             continue
     return removed
 
