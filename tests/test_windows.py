@@ -1,6 +1,8 @@
 """Terrain windows: a bump layout stepped in windows gives the whole scene's trials, bit for bit."""
 
 import json
+import os
+import time
 from pathlib import Path
 
 import mujoco
@@ -125,9 +127,6 @@ def test_window_files_are_removed(tmp_path, layout):
 
 
 def test_a_killed_processs_window_files_are_removed_by_the_next_simulator(tmp_path):
-    import os
-    import time
-
     scene = write_scene(bumps(5.0, 504), tmp_path / "b504.xml")
     stale, fresh = tmp_path / ".window-killed.xml", tmp_path / ".window-compiling.xml"
     for p in (stale, fresh):
