@@ -457,13 +457,18 @@ def test_accepts_needs_a_walking_retest():
         with pytest.raises(MartaInputError, match=msg):
             stage_config(replace(st, restart_genes=bad), 1, None)
     robust_explore = get_recipe("robust").stages[0]
-    assert robust_explore.restart_min_period_s == 0.4
+    # No period under 0.58 s: seeds 16, 17 and 19's slow basins, seed 20's latency (RESULTS §35).
+    assert robust_explore.restart_min_period_s == 0.58
     # Bent knees (RESULTS §24), and no period over 0.7 s: a slow basin's sign (RESULTS §33).
     assert robust_explore.restart_genes == {"O_knP": (-1.0, -0.3), "T": (0.0, 0.7)}
     slow = out(4, 1.3)
     slow.pick[0], slow.pick[7] = 0.766, -0.95  # seed 7's explore pick: T [s], O_knP [rad]
     assert robust_explore.refusal(slow) == "T 0.766 outside [0, 0.7]"
     slow.pick[0] = 0.65  # seed 4's accepted pick's period
+    assert not robust_explore.refusal(slow)
+    slow.pick[0] = 0.42  # seed 20's explore pick: a fast walk that 20 ms of latency fells
+    assert robust_explore.refusal(slow) == "T 0.42 s < 0.58 s"
+    slow.pick[0] = 0.590  # seed 2's
     assert not robust_explore.refusal(slow)
     assert Stage.from_dict(robust_explore.to_dict()) == robust_explore
 

@@ -414,7 +414,11 @@ _GA_EXPLORE = replace(
     # Seed 3's GA handed on a 0.25 s shuffle (1.27 m in 20 s, every other candidate a
     # stander); the walk and robust stages kept its period and passed 2 of 6 gate items.
     # Seeds 1 and 2's explore picks had T 0.74 and 0.59 s, the shipped gait 0.60 s.
-    restart_min_period_s=0.4,
+    # Since RESULTS §35 at least 0.58 s: below it the accepted picks found slow basins (seeds
+    # 16, 17 and 19, T 0.51-0.56 s: walk picks of 2.04-2.21 m in 20 s) or, at 0.42 s (seed
+    # 20), a fast walk that stood none of its polish's and gate's 20 ms latency trials; the
+    # picks that became bar-passing gaits had 0.59-0.65 s (seeds 2, 4 and 6).
+    restart_min_period_s=0.58,
     # Bent knees (O_knP <= -0.3 rad, about 17 deg): seed 4's GA handed on a straight-legged
     # walker (O_knP -0.016) whose walk and robust stages walked 2.6-4.0 m in 35 s on the
     # gates' flat floors; restarted on this test, its walk pick walked 6.84 m there (3.13 m
