@@ -27,7 +27,7 @@ from pathlib import Path
 from marta.atomic import atomic_write_json
 from marta.errors import MartaInputError
 from marta.gait import gait_from_dict
-from marta.recipes import BAR_DIR, pick_gait, stage_outcomes
+from marta.recipes import BAR_DIR, POLISH, pick_gait, stage_outcomes
 from marta.robustness import DEFAULT_SEED as BAR_SEED
 from marta.robustness import check_bar
 from marta.rundir import read_json_object
@@ -62,6 +62,8 @@ def curve(root: Path, work: Path, workers: int | None) -> list[dict]:
     for k, o in enumerate(outcomes):
         evals += o.evaluations
         wall += o.wall_seconds + (float(o.gate["wall_seconds"]) if o.gate else 0.0)
+        if (o.path / POLISH).is_file():  # the polish's walks, like the gate's, are in its file
+            wall += float(read_json_object(o.path / POLISH)["wall_seconds"])
         gait = pick_gait(recipe, seed, outcomes[: k + 1], root)
         own = root / BAR_DIR / "bar.json"
         if own.is_file() and _walks(read_json_object(root / "best.json")) == _walks(gait):
@@ -123,12 +125,17 @@ def plot(rows: list[dict], path: Path) -> None:
 
     seeds = sorted({r["seed"] for r in rows})
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
-    for s in seeds:
+    # Each seed's line a little above the last: stages of a fixed budget give seeds the same
+    # evaluation counts, and two seeds with the same items would hide one another.
+    shift = 0.12 if len(seeds) > 1 else 0.0
+    for j, s in enumerate(seeds):
         rs = [r for r in rows if r["seed"] == s]
-        a.step([0] + [r["evaluations"] for r in rs], [0] + [r["items_passed"] for r in rs],
-               where="post", marker="o", label=f"seed {s}")  # fmt: skip
+        dy = shift * (j - (len(seeds) - 1) / 2)
+        a.step([0] + [r["evaluations"] for r in rs], [dy] + [r["items_passed"] + dy for r in rs],
+               where="post", marker="os^Dv<>"[j % 7], label=f"seed {s}")  # fmt: skip
     a.axhline(6, color="k", lw=0.8, ls="--")
-    a.set(xlabel="evaluations (all stages)", ylabel="bar items passed (of 6)",
+    offset = " (seeds offset slightly)" if shift else ""
+    a.set(xlabel="evaluations (all stages)", ylabel=f"bar items passed (of 6){offset}",
           title="each stage's pick on the bar")  # fmt: skip
     a.legend()
     first = []  # evaluations at which each seed's pick first passes the bar
